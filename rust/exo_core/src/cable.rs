@@ -1,0 +1,249 @@
+//! The Bowden cable: two cable stiffnesses, a massless friction node and a capstan-bounded
+//! elasto-plastic (single Maxwell-slip) friction law, solved exactly each physics step.
+//!
+//! Positions are cable travel in metres, positive when the motor pulls. With `a = x_p − s_0` the
+//! motor-end position less the slack and `x` the node position,
+//!
+//! ```text
+//! T_p = k_1 · max(a − x, 0)                       motor-side tension
+//! T_d = k_2 · max(x, 0)                           distal tension (spring force, what the sensor sees)
+//! F_f = clamp(σ₀ (x − w), −c⁻ T_d, c⁺ T_d)          sheath friction, c⁺ = e^{μΘ} − 1, c⁻ = 1 − e^{−μΘ}
+//! T_p − T_d − F_f = 0                             the node is massless
+//! ```
+//!
+//! `w` is the anchor of the pre-sliding spring σ₀: while |σ₀(x − w)| is inside the capstan bound
+//! the node sticks elastically; at the bound the anchor slides along with the node, so steady
+//! sliding gives exactly `T_d = T_p e^{∓μΘ}`. This is the elasto-plastic alternative that model.md
+//! section 3 allows in place of the Dahl law: it has the same pre-sliding stiffness σ₀, the same
+//! capstan bounds and the same dead band between reversals, and it is piecewise linear, so the
+//! node equation has an exact solution reached by a safeguarded Newton iteration in one or two
+//! evaluations (a Dahl law needs an `exp` per evaluation). The residual is continuous and
+//! non-increasing in `x`, so the root is unique wherever a force is carried; with the whole cable
+//! slack the node stays where it was. A held motor position gives the same root again: no creep.
+
+/// Cable stiffnesses and friction state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cable {
+    k1: f64,
+    k2: f64,
+    sigma0: f64,
+    /// Node position (m).
+    x: f64,
+    /// Anchor of the pre-sliding spring (m).
+    w: f64,
+    /// Motor-side tension (N).
+    pub tension_motor: f64,
+    /// Distal tension (N).
+    pub tension_distal: f64,
+    /// Friction force on the node (N), positive when it opposes pulling.
+    pub friction: f64,
+    /// d T_p / d a at the current solution (N/m), for the implicit motor update.
+    pub tangent_stiffness: f64,
+    /// Motor-end position and d x / d a of the last solution, to predict the next root.
+    last_a: f64,
+    node_gain: f64,
+}
+
+#[derive(Clone, Copy)]
+struct Eval {
+    residual: f64,
+    slope: f64,
+    friction: f64,
+    /// d(T_d + F_f)/dx
+    far_slope: f64,
+}
+
+impl Cable {
+    /// A relaxed cable: node at rest, no tension, no friction.
+    pub fn new(k1: f64, k2: f64, sigma0: f64) -> Self {
+        Self {
+            k1,
+            k2,
+            sigma0,
+            x: 0.0,
+            w: 0.0,
+            tension_motor: 0.0,
+            tension_distal: 0.0,
+            friction: 0.0,
+            tangent_stiffness: 0.0,
+            last_a: 0.0,
+            node_gain: 0.0,
+        }
+    }
+
+    /// Node position (m).
+    pub fn node_position(&self) -> f64 {
+        self.x
+    }
+
+    /// Elastic energy stored in the two cable halves, the spring and the pre-sliding spring (J).
+    pub fn stored_energy(&self, a: f64) -> f64 {
+        let sp = (a - self.x).max(0.0);
+        let sd = self.x.max(0.0);
+        let sf = self.friction / self.sigma0;
+        0.5 * (self.k1 * sp * sp + self.k2 * sd * sd + self.sigma0 * sf * sf)
+    }
+
+    #[inline]
+    fn eval(&self, a: f64, x: f64, c_plus: f64, c_minus: f64) -> Eval {
+        let (tp, dtp) = if a > x {
+            (self.k1 * (a - x), -self.k1)
+        } else {
+            (0.0, 0.0)
+        };
+        let (td, dtd) = if x > 0.0 {
+            (self.k2 * x, self.k2)
+        } else {
+            (0.0, 0.0)
+        };
+        let stick = self.sigma0 * (x - self.w);
+        let upper = c_plus * td;
+        let lower = -c_minus * td;
+        let (friction, dfriction) = if stick > upper {
+            (upper, c_plus * dtd)
+        } else if stick < lower {
+            (lower, -c_minus * dtd)
+        } else {
+            (stick, self.sigma0)
+        };
+        Eval {
+            residual: tp - td - friction,
+            slope: dtp - dtd - dfriction,
+            friction,
+            far_slope: dtd + dfriction,
+        }
+    }
+
+    /// Solves the node for the motor-end position `a = x_p − s_0` and friction factor μΘ.
+    pub fn solve(&mut self, a: f64, mu_theta: f64) {
+        let c_plus = mu_theta.exp_m1();
+        let c_minus = -(-mu_theta).exp_m1();
+        self.solve_with(a, c_plus, c_minus);
+    }
+
+    /// As [`Cable::solve`] with the capstan factors precomputed.
+    #[inline]
+    pub fn solve_with(&mut self, a: f64, c_plus: f64, c_minus: f64) {
+        // The root lies in [min(a, 0), max(a, 0)]: r ≥ 0 at the left end (no distal tension),
+        // r ≤ 0 at the right end (no motor-side tension).
+        let mut lo = a.min(0.0);
+        let mut hi = a.max(0.0);
+        let tol = 1e-12 * (self.k1 * a.abs() + 1.0);
+        // Predict from the last solution's branch: exact when the branch has not changed.
+        let mut x = (self.x + self.node_gain * (a - self.last_a)).clamp(lo, hi);
+        let mut e = self.eval(a, x, c_plus, c_minus);
+        let mut iterations = 0;
+        while e.residual.abs() > tol && iterations < 100 {
+            iterations += 1;
+            if e.residual > 0.0 {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            let newton = if e.slope < 0.0 {
+                x - e.residual / e.slope
+            } else {
+                f64::NAN
+            };
+            // Newton on a piecewise-linear function is exact within a piece; fall back to
+            // bisection when the step leaves the bracket.
+            x = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            e = self.eval(a, x, c_plus, c_minus);
+            if hi - lo <= f64::EPSILON * (hi.abs() + lo.abs() + 1e-12) {
+                break;
+            }
+        }
+        self.x = x;
+        self.friction = e.friction;
+        // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.
+        self.w = x - e.friction / self.sigma0;
+        self.tension_motor = if a > x { self.k1 * (a - x) } else { 0.0 };
+        self.tension_distal = if x > 0.0 { self.k2 * x } else { 0.0 };
+        self.last_a = a;
+        if a > x {
+            self.node_gain = self.k1 / (self.k1 + e.far_slope);
+            self.tangent_stiffness = e.far_slope * self.node_gain;
+        } else {
+            self.node_gain = 0.0;
+            self.tangent_stiffness = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn cable() -> Cable {
+        Cable::new(2.0e5, 9523.8, 2.0e5)
+    }
+
+    #[test]
+    fn steady_sliding_gives_the_capstan_ratio() {
+        for mu in [0.2, 0.56, 1.0, 1.2] {
+            let mut c = cable();
+            let mut a = 0.0;
+            for _ in 0..20000 {
+                a += 1e-6;
+                c.solve(a, mu);
+            }
+            assert_relative_eq!(
+                c.tension_distal / c.tension_motor,
+                (-mu).exp(),
+                max_relative = 1e-9
+            );
+            for _ in 0..60000 {
+                a -= 1e-7;
+                c.solve(a, mu);
+            }
+            assert_relative_eq!(
+                c.tension_distal / c.tension_motor,
+                mu.exp(),
+                max_relative = 1e-9
+            );
+        }
+    }
+
+    #[test]
+    fn held_position_does_not_creep() {
+        let mut c = cable();
+        for i in 1..=1000 {
+            c.solve(i as f64 * 1e-5, 0.56);
+        }
+        let held = c;
+        for _ in 0..100_000 {
+            c.solve(1000.0 * 1e-5, 0.56);
+            assert_eq!(c.node_position(), held.node_position());
+            assert_eq!(c.tension_distal, held.tension_distal);
+            assert_eq!(c.tension_motor, held.tension_motor);
+            // At the capstan bound the stick and slip branches agree to round-off.
+            assert_relative_eq!(c.friction, held.friction, max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn zero_friction_is_a_series_spring() {
+        let mut c = cable();
+        for a in [1e-3, 3e-3, 2e-3, 5e-4, 4e-3] {
+            c.solve(a, 0.0);
+            let k = 2.0e5 * 9523.8 / (2.0e5 + 9523.8);
+            assert_relative_eq!(c.tension_distal, k * a, max_relative = 1e-9);
+            assert_relative_eq!(c.tension_motor, c.tension_distal, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn slack_cable_carries_nothing() {
+        let mut c = cable();
+        c.solve(1e-3, 0.56);
+        c.solve(-1e-3, 0.56);
+        assert_eq!(c.tension_motor, 0.0);
+        assert_eq!(c.tension_distal, 0.0);
+        assert_eq!(c.friction, 0.0);
+    }
+}

@@ -1,0 +1,555 @@
+//! The force-tracking environment: one episode of the rig at the control rate.
+//!
+//! Each [`ForceEnv::step`] takes the agent's action `a ∈ [−1, 1]` (the servo speed command at
+//! the output shaft as a fraction of the rated 250 r/min), holds it for `action_repeat` control
+//! periods of `physics_substeps` physics steps each, and writes the observation.
+//!
+//! Seeding: [`ForceEnv::reset`] with a seed reseeds the environment's master generator
+//! (ChaCha8, portable); every reset draws one `u64` from it to seed the episode's generator,
+//! from which the episode's parameters, its reference (for random profiles) and all sensor noise
+//! are drawn. An episode therefore depends only on the seed and the number of resets since.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::delay::DelayLine;
+use crate::error::{check_integer, check_range, Error, Result};
+use crate::params::{check_param, PlantParams};
+use crate::plant::Plant;
+use crate::randomize::Randomization;
+use crate::reference::Reference;
+use crate::sensors::Encoder;
+
+/// Rated output speed, the action scale: 250 r/min (paper 4.1), rad/s.
+pub const RATED_SPEED: f64 = 250.0 * std::f64::consts::TAU / 60.0;
+/// Observation scale of forces (N).
+pub const FORCE_SCALE: f64 = 100.0;
+/// Observation scales of the reference's first three derivatives (N/s, N/s², N/s³), about the
+/// largest values of the default knee profile.
+pub const DERIVATIVE_SCALES: [f64; 3] = [2.0e3, 1.0e5, 5.0e6];
+
+/// How the reference of an episode is obtained.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReferenceSpec {
+    /// The same profile every episode.
+    Fixed(Reference),
+    /// A new random multisine every episode, drawn from the episode's generator.
+    Multisine {
+        components: usize,
+        f_low: f64,
+        f_high: f64,
+        amplitude: f64,
+        offset: f64,
+    },
+}
+
+impl ReferenceSpec {
+    fn instantiate<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<Reference> {
+        match self {
+            Self::Fixed(r) => Ok(r.clone()),
+            Self::Multisine {
+                components,
+                f_low,
+                f_high,
+                amplitude,
+                offset,
+            } => Reference::multisine(*components, *f_low, *f_high, *amplitude, *offset, rng),
+        }
+    }
+
+    /// Period of the profile, if it has one.
+    pub fn period(&self) -> Option<f64> {
+        match self {
+            Self::Fixed(r) => r.period(),
+            Self::Multisine { .. } => None,
+        }
+    }
+
+    fn natural_duration(&self) -> Option<f64> {
+        match self {
+            Self::Fixed(r) => r.natural_duration(),
+            Self::Multisine { .. } => None,
+        }
+    }
+}
+
+/// Pre-tensioning at reset: the motor turns at `speed` until the measured force exceeds `force`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pretension {
+    /// Force to reach (N); the paper's 5 N.
+    pub force: f64,
+    /// Output-shaft speed (rad/s); the paper's 0.2 r/min.
+    pub speed: f64,
+    /// Simulated time after which pre-tensioning gives up (s).
+    pub timeout: f64,
+}
+
+impl Default for Pretension {
+    fn default() -> Self {
+        Self {
+            force: 5.0,
+            speed: 0.2 * std::f64::consts::TAU / 60.0,
+            timeout: 60.0,
+        }
+    }
+}
+
+/// Configuration of an environment (everything but the per-episode draws).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvConfig {
+    /// Control period (s).
+    pub control_dt: f64,
+    /// Physics steps per control period.
+    pub physics_substeps: u32,
+    /// Episode length (s); `None` means three gait cycles, or the profile's natural length.
+    pub episode_seconds: Option<f64>,
+    /// Control periods each action is held for.
+    pub action_repeat: u32,
+    /// Scale of the tracking error in the reward (N).
+    pub force_scale: f64,
+    /// Weight of the squared normalised tracking error.
+    pub error_weight: f64,
+    /// Weight of the squared change of action between steps.
+    pub rate_weight: f64,
+    /// Distal force that ends the episode (N).
+    pub safety_force: f64,
+    /// Reward subtracted on a safety termination.
+    pub termination_penalty: f64,
+    /// Horizons of the reference preview (s).
+    pub preview: Vec<f64>,
+    /// Pre-tensioning at reset, or none.
+    pub pretension: Option<Pretension>,
+    /// The reference profile.
+    pub reference: ReferenceSpec,
+    /// Base physical parameters.
+    pub params: PlantParams,
+    /// Per-episode randomisation around (replacing) the base parameters.
+    pub randomization: Randomization,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            control_dt: 1.0e-3,
+            physics_substeps: 10,
+            episode_seconds: None,
+            action_repeat: 1,
+            force_scale: FORCE_SCALE,
+            error_weight: 1.0,
+            rate_weight: 0.01,
+            safety_force: 300.0,
+            termination_penalty: 100.0,
+            preview: vec![0.01, 0.05, 0.1],
+            pretension: Some(Pretension::default()),
+            reference: ReferenceSpec::Fixed(Reference::knee()),
+            params: PlantParams::default(),
+            randomization: Randomization::none(),
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        check_range("control_dt", self.control_dt, 1.0e-4, 0.05)?;
+        check_integer(
+            "physics_substeps",
+            self.physics_substeps as f64,
+            1.0,
+            1000.0,
+        )?;
+        let physics_dt = self.physics_dt();
+        if !(1.0e-6..=1.0e-3).contains(&physics_dt) {
+            return Err(Error::invalid(
+                "physics_substeps",
+                format!(
+                    "control_dt / physics_substeps = {physics_dt} s; the physics step must lie in [1e-6, 1e-3] s"
+                ),
+            ));
+        }
+        if let Some(s) = self.episode_seconds {
+            check_range("episode_seconds", s, self.control_dt, 3600.0)?;
+        }
+        check_integer("action_repeat", self.action_repeat as f64, 1.0, 1000.0)?;
+        check_range("force_scale", self.force_scale, 1e-3, 1e5)?;
+        check_range("error_weight", self.error_weight, 0.0, 1e6)?;
+        check_range("rate_weight", self.rate_weight, 0.0, 1e6)?;
+        check_range("safety_force", self.safety_force, 1.0, 1e5)?;
+        check_range("termination_penalty", self.termination_penalty, 0.0, 1e9)?;
+        if self.preview.len() > 32 {
+            return Err(Error::invalid(
+                "preview",
+                format!("at most 32 horizons, got {}", self.preview.len()),
+            ));
+        }
+        for (i, &h) in self.preview.iter().enumerate() {
+            check_range(&format!("preview[{i}]"), h, 0.0, 10.0)?;
+        }
+        if let Some(p) = &self.pretension {
+            check_range("pretension.force", p.force, 0.0, 1000.0)?;
+            check_range("pretension.speed", p.speed, 1e-4, RATED_SPEED)?;
+            check_range("pretension.timeout", p.timeout, 0.0, 3600.0)?;
+        }
+        self.params.validate()
+    }
+
+    /// Physics step (s).
+    pub fn physics_dt(&self) -> f64 {
+        self.control_dt / self.physics_substeps as f64
+    }
+
+    /// Episode length (s).
+    pub fn episode_length(&self) -> f64 {
+        self.episode_seconds.unwrap_or_else(|| {
+            self.reference
+                .natural_duration()
+                .unwrap_or(3.0 * self.params.gait_period)
+        })
+    }
+
+    /// Agent steps per episode.
+    pub fn max_steps(&self) -> u64 {
+        let steps = self.episode_length() / (self.control_dt * self.action_repeat as f64);
+        (steps.round() as u64).max(1)
+    }
+
+    /// Names of the observation's entries, in order.
+    pub fn observation_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = [
+            "force_measured",
+            "force_ref",
+            "force_ref_d1",
+            "force_ref_d2",
+            "force_ref_d3",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        names.extend(
+            self.preview
+                .iter()
+                .map(|h| format!("force_ref_preview_{}ms", (h * 1000.0).round() as i64)),
+        );
+        names.extend(
+            [
+                "tracking_error",
+                "speed_measured",
+                "command",
+                "phase_sin",
+                "phase_cos",
+            ]
+            .iter()
+            .map(|s| s.to_string()),
+        );
+        names
+    }
+
+    /// Scale each raw quantity is divided by in the observation (phase entries: 1).
+    pub fn observation_scales(&self) -> Vec<f64> {
+        let mut s = vec![
+            FORCE_SCALE,
+            FORCE_SCALE,
+            DERIVATIVE_SCALES[0],
+            DERIVATIVE_SCALES[1],
+            DERIVATIVE_SCALES[2],
+        ];
+        s.extend(self.preview.iter().map(|_| FORCE_SCALE));
+        s.extend([FORCE_SCALE, RATED_SPEED, RATED_SPEED, 1.0, 1.0]);
+        s
+    }
+
+    /// Length of the observation vector.
+    pub fn observation_dim(&self) -> usize {
+        10 + self.preview.len()
+    }
+}
+
+/// What a step reports besides the observation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// Time since the episode started (s).
+    pub time: f64,
+    /// True distal tension (N).
+    pub force: f64,
+    /// Force sensor reading (N).
+    pub force_measured: f64,
+    /// Reference force (N).
+    pub force_ref: f64,
+    /// Motor-side tension (N).
+    pub tension_motor: f64,
+    /// True output-shaft speed (rad/s).
+    pub speed: f64,
+    /// Encoder speed at the output shaft (rad/s).
+    pub speed_measured: f64,
+    /// Command sent to the servo in the last control period, after the command latency (rad/s).
+    pub command: f64,
+    /// Friction factor μΘ in the last control period.
+    pub mu_theta: f64,
+    /// Tracking part of the reward.
+    pub reward_tracking: f64,
+    /// Command-rate part of the reward.
+    pub reward_rate: f64,
+    /// Safety part of the reward.
+    pub reward_safety: f64,
+}
+
+/// Result of one agent step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+/// One environment.
+#[derive(Debug, Clone)]
+pub struct ForceEnv {
+    config: EnvConfig,
+    master: ChaCha8Rng,
+    rng: ChaCha8Rng,
+    plant: Plant,
+    encoder: Encoder,
+    latency: DelayLine,
+    reference: Reference,
+    period: f64,
+    params: PlantParams,
+    time: f64,
+    steps: u64,
+    max_steps: u64,
+    last_action: f64,
+    info: StepInfo,
+    reference_now: crate::reference::Derivatives,
+    needs_reset: bool,
+}
+
+impl ForceEnv {
+    /// A new environment (call [`ForceEnv::reset`] before stepping).
+    pub fn new(config: EnvConfig) -> Result<Self> {
+        config.validate()?;
+        let params = config.params;
+        let plant = Plant::new(&params, config.physics_dt())?;
+        let reference = match &config.reference {
+            ReferenceSpec::Fixed(r) => r.clone(),
+            ReferenceSpec::Multisine { .. } => Reference::Constant(0.0),
+        };
+        Ok(Self {
+            encoder: Encoder::new(&params, 0.0),
+            latency: DelayLine::new(0, 0.0),
+            period: params.gait_period,
+            max_steps: config.max_steps(),
+            master: ChaCha8Rng::seed_from_u64(0),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            plant,
+            reference,
+            params,
+            config,
+            time: 0.0,
+            steps: 0,
+            last_action: 0.0,
+            info: StepInfo::default(),
+            reference_now: [0.0; 4],
+            needs_reset: true,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// This episode's parameters.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The plant (for inspection in tests and tools).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// This episode's reference.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// The latest step's report.
+    pub fn info(&self) -> &StepInfo {
+        &self.info
+    }
+
+    /// Agent steps taken in this episode.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Starts an episode. `seed` reseeds the master generator; `overrides` fix parameters
+    /// (index into [`crate::params::PARAM_SPECS`], value) after randomisation.
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        overrides: &[(usize, f64)],
+        obs: &mut [f32],
+    ) -> Result<()> {
+        self.check_obs(obs)?;
+        if let Some(s) = seed {
+            self.master = ChaCha8Rng::seed_from_u64(s);
+        }
+        self.rng = ChaCha8Rng::seed_from_u64(self.master.next_u64());
+        let mut params = self
+            .config
+            .randomization
+            .sample(&self.config.params, &mut self.rng)?;
+        for &(index, value) in overrides {
+            params.set_index(index, check_param(index, value)?)?;
+        }
+        params.validate()?;
+        self.reference = self.config.reference.instantiate(&mut self.rng)?;
+        self.period = self.reference.period().unwrap_or(params.gait_period);
+        self.params = params;
+        let dt = self.config.physics_dt();
+        self.plant.reset(&params, dt)?;
+        self.latency.reset(params.command_latency as usize, 0.0);
+        self.time = 0.0;
+        self.steps = 0;
+        self.needs_reset = false;
+
+        let mut command = 0.0;
+        if let Some(pt) = self.config.pretension {
+            command = pt.speed;
+            self.plant.start_taut(pt.speed);
+            self.latency
+                .reset(params.command_latency as usize, pt.speed);
+            self.encoder = Encoder::new(&params, self.plant.servo.angle);
+            let periods = (pt.timeout / self.config.control_dt).ceil() as u64;
+            for _ in 0..periods {
+                self.control_period(pt.speed, 0.0);
+                if self.info.force_measured > pt.force {
+                    break;
+                }
+            }
+        } else {
+            self.encoder = Encoder::new(&params, self.plant.servo.angle);
+            self.control_period(0.0, 0.0);
+        }
+        self.time = 0.0;
+        self.last_action = command / RATED_SPEED;
+        self.info.time = 0.0;
+        self.info.reward_tracking = 0.0;
+        self.info.reward_rate = 0.0;
+        self.info.reward_safety = 0.0;
+        self.refresh_reference();
+        self.write_obs(obs);
+        Ok(())
+    }
+
+    /// Applies `action` (fraction of the rated speed, in [−1, 1]) and writes the observation.
+    pub fn step(&mut self, action: f64, obs: &mut [f32]) -> Result<StepOutcome> {
+        if self.needs_reset {
+            return Err(Error::State(
+                "the episode has ended (or never started): call reset() before step()".into(),
+            ));
+        }
+        self.check_obs(obs)?;
+        check_range("action", action, -1.0, 1.0)?;
+        let u = action * RATED_SPEED;
+        let repeat = self.config.action_repeat;
+        let mut tracking = 0.0;
+        let mut terminated = false;
+        for _ in 0..repeat {
+            self.control_period(u, self.time);
+            self.time += self.config.control_dt;
+            self.refresh_reference();
+            let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
+            tracking -= self.config.error_weight * e * e;
+            if self.info.force > self.config.safety_force {
+                terminated = true;
+                break;
+            }
+        }
+        let tracking = tracking / repeat as f64;
+        let da = action - self.last_action;
+        let rate = -self.config.rate_weight * da * da;
+        let safety = if terminated {
+            -self.config.termination_penalty
+        } else {
+            0.0
+        };
+        self.last_action = action;
+        self.steps += 1;
+        let truncated = !terminated && self.steps >= self.max_steps;
+        self.needs_reset = terminated || truncated;
+        self.info.reward_tracking = tracking;
+        self.info.reward_rate = rate;
+        self.info.reward_safety = safety;
+        self.write_obs(obs);
+        Ok(StepOutcome {
+            reward: tracking + rate + safety,
+            terminated,
+            truncated,
+        })
+    }
+
+    fn check_obs(&self, obs: &[f32]) -> Result<()> {
+        let dim = self.config.observation_dim();
+        if obs.len() != dim {
+            return Err(Error::invalid(
+                "observation buffer",
+                format!("needs length {dim}, got {}", obs.len()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// One control period under output-shaft command `u`; `t` is the time at its start.
+    fn control_period(&mut self, u: f64, t: f64) {
+        let p = &self.params;
+        let mu = if p.bend_amplitude > 0.0 {
+            let phase = std::f64::consts::TAU * t / self.period + p.bend_phase;
+            p.mu_theta * (1.0 + p.bend_amplitude * phase.sin())
+        } else {
+            p.mu_theta
+        };
+        self.plant.set_mu_theta(mu);
+        let applied = self.latency.push(u);
+        for _ in 0..self.config.physics_substeps {
+            self.plant.step(applied);
+        }
+        let info = &mut self.info;
+        info.mu_theta = mu;
+        info.command = applied;
+        info.force = self.plant.cable.tension_distal;
+        info.tension_motor = self.plant.cable.tension_motor;
+        info.speed = self.plant.output_speed();
+        info.force_measured = self.plant.force_sensor.sample(&mut self.rng);
+        info.speed_measured = self
+            .encoder
+            .sample(self.plant.servo.angle, self.config.control_dt);
+    }
+
+    fn refresh_reference(&mut self) {
+        self.reference_now = self.reference.eval(self.time);
+        self.info.time = self.time;
+        self.info.force_ref = self.reference_now[0];
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        let d = self.reference_now;
+        let info = &self.info;
+        obs[0] = (info.force_measured / FORCE_SCALE) as f32;
+        obs[1] = (d[0] / FORCE_SCALE) as f32;
+        for k in 0..3 {
+            obs[2 + k] = (d[k + 1] / DERIVATIVE_SCALES[k]) as f32;
+        }
+        let mut i = 5;
+        for &h in &self.config.preview {
+            obs[i] = (self.reference.eval(self.time + h)[0] / FORCE_SCALE) as f32;
+            i += 1;
+        }
+        let phase = std::f64::consts::TAU * self.time / self.period;
+        obs[i] = ((d[0] - info.force_measured) / FORCE_SCALE) as f32;
+        obs[i + 1] = (info.speed_measured / RATED_SPEED) as f32;
+        obs[i + 2] = (info.command / RATED_SPEED) as f32;
+        obs[i + 3] = phase.sin() as f32;
+        obs[i + 4] = phase.cos() as f32;
+    }
+}

@@ -1,0 +1,79 @@
+//! The one error type of the core. Every variant names what was wrong, the offending value and
+//! what is allowed, so that the Python layer can raise it unchanged as a `ValueError`.
+
+use thiserror::Error;
+
+/// Errors raised by validation anywhere in the core.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Error {
+    /// A numeric value outside its validated range.
+    #[error("{name} = {value} is out of range: allowed {min} <= {name} <= {max}")]
+    OutOfRange {
+        name: String,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    /// A NaN or infinite value where a finite number is required.
+    #[error("{name} must be finite, got {value}")]
+    NotFinite { name: String, value: f64 },
+    /// A non-integer value for an integer quantity.
+    #[error("{name} must be a whole number, got {value}")]
+    NotInteger { name: String, value: f64 },
+    /// A name that is not one of the known ones (parameter, reference, option).
+    #[error("unknown {kind} `{name}`; allowed: {allowed}")]
+    Unknown {
+        kind: &'static str,
+        name: String,
+        allowed: String,
+    },
+    /// Any other invalid input, with a sentence saying what is allowed.
+    #[error("{name}: {message}")]
+    Invalid { name: String, message: String },
+    /// An operation that needs state the object does not have yet (for example `step` before `reset`).
+    #[error("{0}")]
+    State(String),
+}
+
+/// Result alias for the core.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    pub(crate) fn invalid(name: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Invalid {
+            name: name.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Checks that `value` is finite and inside `[min, max]`.
+pub fn check_range(name: &str, value: f64, min: f64, max: f64) -> Result<f64> {
+    if !value.is_finite() {
+        return Err(Error::NotFinite {
+            name: name.to_string(),
+            value,
+        });
+    }
+    if value < min || value > max {
+        return Err(Error::OutOfRange {
+            name: name.to_string(),
+            value,
+            min,
+            max,
+        });
+    }
+    Ok(value)
+}
+
+/// Checks that `value` is a whole number inside `[min, max]` and returns it as an integer.
+pub fn check_integer(name: &str, value: f64, min: f64, max: f64) -> Result<u64> {
+    check_range(name, value, min, max)?;
+    if value.fract() != 0.0 {
+        return Err(Error::NotInteger {
+            name: name.to_string(),
+            value,
+        });
+    }
+    Ok(value as u64)
+}

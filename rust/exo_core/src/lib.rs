@@ -1,0 +1,36 @@
+//! # exo_core
+//!
+//! Simulation core of exo-env: a wearable knee exoskeleton's servo pulling a Bowden cable against
+//! a spring, with sheath friction and hysteresis, sensors and reference force profiles, as
+//! specified in the project's `model.md`. Pure Rust; the Python bindings live in `exo_py`.
+//!
+//! ```
+//! use exo_core::env::{EnvConfig, ForceEnv};
+//!
+//! let config = EnvConfig::default();
+//! let mut obs = vec![0.0f32; config.observation_dim()];
+//! let mut env = ForceEnv::new(config).unwrap();
+//! env.reset(Some(42), &[], &mut obs).unwrap();
+//! let out = env.step(0.1, &mut obs).unwrap();
+//! assert!(out.reward.is_finite());
+//! assert!(env.info().force >= 0.0);
+//! ```
+
+pub mod cable;
+pub mod control;
+pub mod delay;
+pub mod env;
+pub mod error;
+pub mod params;
+pub mod plant;
+pub mod randomize;
+pub mod reference;
+pub mod rollout;
+pub mod sensors;
+pub mod servo;
+
+pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome};
+pub use error::{Error, Result};
+pub use params::{PlantParams, PARAM_SPECS};
+pub use randomize::{Distribution, Randomization, Range};
+pub use reference::Reference;

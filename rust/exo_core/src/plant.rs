@@ -1,0 +1,164 @@
+//! The whole actuator at the physics rate: command delay, servo, gearbox and sheave, cable with
+//! sheath friction, spring and the force sensor's analogue part.
+
+use crate::cable::Cable;
+use crate::delay::{delay_samples, DelayLine};
+use crate::error::Result;
+use crate::params::PlantParams;
+use crate::sensors::ForceSensor;
+use crate::servo::{Servo, ServoGains};
+
+/// One actuator; every buffer is allocated at construction or reset, never per step.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    dt: f64,
+    gains: ServoGains,
+    /// Motor state.
+    pub servo: Servo,
+    /// Cable and friction state.
+    pub cable: Cable,
+    command_delay: DelayLine,
+    /// Analogue part of the force sensor.
+    pub force_sensor: ForceSensor,
+    lever: f64,
+    c_plus: f64,
+    c_minus: f64,
+    work: f64,
+    work_error: f64,
+    delayed_command: f64,
+}
+
+impl Plant {
+    /// A plant at rest with the cable relaxed, for physics step `dt` (s).
+    pub fn new(params: &PlantParams, dt: f64) -> Result<Self> {
+        params.validate()?;
+        let mut plant = Self {
+            params: *params,
+            dt,
+            gains: ServoGains::new(params),
+            servo: Servo::default(),
+            cable: Cable::new(params.k1(), params.k2(), params.sigma0()),
+            command_delay: DelayLine::new(0, 0.0),
+            force_sensor: ForceSensor::new(params, dt),
+            lever: 0.0,
+            c_plus: 0.0,
+            c_minus: 0.0,
+            work: 0.0,
+            work_error: 0.0,
+            delayed_command: 0.0,
+        };
+        plant.reset(params, dt)?;
+        Ok(plant)
+    }
+
+    /// Re-parameterises and puts the plant at rest (reuses buffers where they are big enough).
+    pub fn reset(&mut self, params: &PlantParams, dt: f64) -> Result<()> {
+        params.validate()?;
+        self.params = *params;
+        self.dt = dt;
+        self.gains = ServoGains::new(params);
+        self.servo = Servo::default();
+        self.cable = Cable::new(params.k1(), params.k2(), params.sigma0());
+        self.command_delay
+            .reset(delay_samples(params.loop_delay, dt), 0.0);
+        self.force_sensor.reset(params, dt);
+        self.lever = params.sheave_radius / params.gear_ratio;
+        self.set_mu_theta(params.mu_theta);
+        self.work = 0.0;
+        self.work_error = 0.0;
+        self.delayed_command = 0.0;
+        Ok(())
+    }
+
+    /// Puts the servo in the no-load steady state for command `u` with the cable just taut
+    /// (no tension), as after taking up the slack at constant speed.
+    pub fn start_taut(&mut self, u: f64) {
+        self.servo = Servo::steady(&self.gains, u);
+        self.servo.angle = self.params.slack / self.lever;
+        self.command_delay
+            .reset(delay_samples(self.params.loop_delay, self.dt), u);
+        self.delayed_command = u;
+    }
+
+    /// Parameters of this episode.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Sets the current friction factor μΘ (the bend of the sheath).
+    pub fn set_mu_theta(&mut self, mu_theta: f64) {
+        self.c_plus = mu_theta.exp_m1();
+        self.c_minus = -(-mu_theta).exp_m1();
+    }
+
+    /// Cable travel at the motor end, x_p = r_m θ_out (m).
+    pub fn cable_position(&self) -> f64 {
+        self.lever * self.servo.angle
+    }
+
+    /// Output-shaft speed (rad/s).
+    pub fn output_speed(&self) -> f64 {
+        self.servo.speed / self.params.gear_ratio
+    }
+
+    /// Output-shaft angle (rad).
+    pub fn output_angle(&self) -> f64 {
+        self.servo.angle / self.params.gear_ratio
+    }
+
+    /// Work done by the motor on the cable since reset (J), by the trapezoidal rule over each
+    /// physics step.
+    pub fn motor_work(&self) -> f64 {
+        self.work
+    }
+
+    /// Bound on the error of [`Plant::motor_work`] (J): along a step the motor-side tension is
+    /// piecewise linear in the cable travel, so the trapezoidal rule is exact unless the step
+    /// crosses a kink (stick to slip, slack to taut), where it is off by at most
+    /// |Δslope| Δx² / 8.
+    pub fn motor_work_error_bound(&self) -> f64 {
+        self.work_error
+    }
+
+    /// Energy stored in the cable, spring and friction pre-sliding spring (J).
+    pub fn stored_energy(&self) -> f64 {
+        self.cable
+            .stored_energy(self.cable_position() - self.params.slack)
+    }
+
+    /// The servo command after the loop delay, as applied in the last step (rad/s, output).
+    pub fn delayed_command(&self) -> f64 {
+        self.delayed_command
+    }
+
+    /// Advances one physics step under the output-shaft speed command `u` (rad/s).
+    #[inline]
+    pub fn step(&mut self, u: f64) {
+        let u = self.command_delay.push(u);
+        self.delayed_command = u;
+        let x_before = self.cable_position();
+        let tension_before = self.cable.tension_motor;
+        let tangent_before = self.cable.tangent_stiffness;
+        self.servo.step(
+            &self.gains,
+            u,
+            tension_before,
+            tangent_before,
+            self.lever,
+            self.dt,
+        );
+        let x = self.cable_position();
+        self.cable
+            .solve_with(x - self.params.slack, self.c_plus, self.c_minus);
+        let dx = x - x_before;
+        self.work += 0.5 * (tension_before + self.cable.tension_motor) * dx;
+        self.work_error += 0.125 * (self.cable.tangent_stiffness - tangent_before).abs() * dx * dx;
+        self.force_sensor.physics_step(self.cable.tension_distal);
+    }
+}

@@ -1,0 +1,112 @@
+//! Property tests over the validated parameter space: finite state, non-negative tensions, and
+//! friction that never injects energy.
+
+use exo_core::env::{EnvConfig, ForceEnv, Pretension};
+use exo_core::params::{PlantParams, PARAM_SPECS};
+use proptest::prelude::*;
+
+/// A parameter set drawn over each parameter's whole validated range (log-uniform where the
+/// range spans more than two decades), with damping kept below its limit.
+fn params_strategy() -> impl Strategy<Value = PlantParams> {
+    proptest::collection::vec(0.0f64..=1.0, PARAM_SPECS.len()).prop_map(|u| {
+        let mut p = PlantParams::default();
+        for (i, spec) in PARAM_SPECS.iter().enumerate() {
+            let v = if spec.name == "damping" {
+                continue;
+            } else if spec.min > 0.0 && spec.max / spec.min > 100.0 {
+                (spec.min.ln() + u[i] * (spec.max.ln() - spec.min.ln())).exp()
+            } else {
+                spec.min + u[i] * (spec.max - spec.min)
+            };
+            let v = if spec.integer { v.round() } else { v };
+            if let Err(e) = p.set_index(i, v.clamp(spec.min, spec.max)) {
+                panic!("{e}");
+            }
+        }
+        let limit = 2.0 * p.loop_zeta * p.loop_omega_n * p.inertia;
+        let u_damping = u[PARAM_SPECS
+            .iter()
+            .position(|s| s.name == "damping")
+            .unwrap()];
+        p.damping = (0.99 * u_damping * limit).min(1.0);
+        p.validate().unwrap();
+        p
+    })
+}
+
+#[derive(Debug, Clone)]
+enum Policy {
+    Random(Vec<f64>),
+    BangBang(usize),
+    /// Pull, then release for a long slack phase, then pull again.
+    SlackPhases(usize),
+}
+
+fn policy_strategy() -> impl Strategy<Value = Policy> {
+    prop_oneof![
+        proptest::collection::vec(-1.0f64..=1.0, 1..64).prop_map(Policy::Random),
+        (1usize..200).prop_map(Policy::BangBang),
+        (50usize..400).prop_map(Policy::SlackPhases),
+    ]
+}
+
+fn action(policy: &Policy, k: usize) -> f64 {
+    match policy {
+        Policy::Random(v) => v[k % v.len()],
+        Policy::BangBang(half) => {
+            if (k / half).is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            }
+        }
+        Policy::SlackPhases(n) => match (k / n) % 3 {
+            0 => 0.6,
+            1 => -1.0,
+            _ => 0.0,
+        },
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn state_stays_finite_and_friction_is_passive(
+        params in params_strategy(),
+        policy in policy_strategy(),
+        substeps in prop_oneof![Just(1u32), Just(10u32), Just(37u32)],
+        pretension in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let mut config = EnvConfig::default();
+        config.params = params;
+        config.physics_substeps = substeps;
+        config.episode_seconds = Some(1.5);
+        config.pretension = pretension.then_some(Pretension { timeout: 2.0, ..Pretension::default() });
+        let mut env = ForceEnv::new(config.clone()).unwrap();
+        let mut obs = vec![0.0f32; config.observation_dim()];
+        env.reset(Some(seed), &[], &mut obs).unwrap();
+        for k in 0..1500 {
+            let out = env.step(action(&policy, k), &mut obs).unwrap();
+            prop_assert!(obs.iter().all(|v| v.is_finite()), "obs {:?}", obs);
+            prop_assert!(out.reward.is_finite());
+            let plant = env.plant();
+            let cable = &plant.cable;
+            prop_assert!(cable.tension_motor >= 0.0 && cable.tension_distal >= 0.0);
+            prop_assert!(cable.tension_motor.is_finite() && cable.tension_distal.is_finite());
+            prop_assert!(plant.servo.speed.is_finite() && plant.servo.angle.is_finite());
+            // Work done on the cable since reset is never less than what it stores, to the
+            // accuracy of the work integral.
+            let stored = plant.stored_energy();
+            let tolerance = plant.motor_work_error_bound() + 1e-9 * (1.0 + stored + plant.motor_work().abs());
+            prop_assert!(
+                plant.motor_work() >= stored - tolerance,
+                "work {} < stored {}", plant.motor_work(), stored
+            );
+            if out.terminated || out.truncated {
+                break;
+            }
+        }
+    }
+}
