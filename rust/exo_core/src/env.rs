@@ -57,6 +57,12 @@ impl ReferenceSpec {
         }
     }
 
+    /// Checks the profile's settings (a random profile is drawn once with a fixed seed).
+    pub fn validate(&self) -> Result<()> {
+        self.instantiate(&mut ChaCha8Rng::seed_from_u64(0))
+            .map(|_| ())
+    }
+
     /// Period of the profile, if it has one.
     pub fn period(&self) -> Option<f64> {
         match self {
@@ -185,6 +191,7 @@ impl EnvConfig {
         for (i, &h) in self.preview.iter().enumerate() {
             check_range(&format!("preview[{i}]"), h, 0.0, 10.0)?;
         }
+        self.reference.validate()?;
         if let Some(p) = &self.pretension {
             check_range("pretension.force", p.force, 0.0, 1000.0)?;
             check_range("pretension.speed", p.speed, 1e-4, RATED_SPEED)?;

@@ -213,6 +213,42 @@ impl Reference {
         })
     }
 
+    /// A linear chirp `offset + amplitude · sin φ(t)` from `f0` to `f1` Hz over `duration` s.
+    pub fn sweep_with(
+        f0: f64,
+        f1: f64,
+        duration: f64,
+        amplitude: f64,
+        offset: f64,
+    ) -> Result<Self> {
+        check_range("reference.f0", f0, 0.0, 1e3)?;
+        check_range("reference.f1", f1, 0.0, 1e3)?;
+        check_range("reference.duration", duration, 1e-3, 1e5)?;
+        check_range("reference.amplitude", amplitude, -1e4, 1e4)?;
+        check_range("reference.offset", offset, -1e4, 1e4)?;
+        Ok(Self::Sweep(Sweep {
+            f0,
+            f1,
+            duration,
+            amplitude,
+            offset,
+        }))
+    }
+
+    /// A step of `height` from `base` at `time`, rising smoothly over `rise_time`.
+    pub fn step_with(time: f64, base: f64, height: f64, rise_time: f64) -> Result<Self> {
+        check_range("reference.time", time, 0.0, 1e5)?;
+        check_range("reference.base", base, -1e4, 1e4)?;
+        check_range("reference.height", height, -1e4, 1e4)?;
+        check_range("reference.rise_time", rise_time, 1e-4, 1e3)?;
+        Ok(Self::Step(Step {
+            time,
+            base,
+            height,
+            rise_time,
+        }))
+    }
+
     /// A 40 N step at 0.5 s from the pre-tension, rising in 20 ms.
     pub fn step() -> Self {
         Self::Step(Step {

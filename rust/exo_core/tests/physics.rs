@@ -124,7 +124,7 @@ fn slow_loading_config(mu_theta: f64) -> EnvConfig {
 #[test]
 fn default_rig_loses_43_percent_under_slow_p_loading() {
     let config = slow_loading_config(0.56);
-    let trace = run_episode(&config, &mut PForce::new(0.5).unwrap(), 0).unwrap();
+    let trace = run_episode(&config, &mut PForce::new(0.2).unwrap(), 0).unwrap();
     let (i, tp) =
         trace.tension_motor.iter().enumerate().fold(
             (0, 0.0),
@@ -208,7 +208,7 @@ fn loop_area(x: &[f64], y: &[f64]) -> f64 {
 
 fn hysteresis_trace(mu_theta: f64) -> (Vec<f64>, Vec<f64>) {
     let config = slow_loading_config(mu_theta);
-    let trace = run_episode(&config, &mut PForce::new(0.5).unwrap(), 0).unwrap();
+    let trace = run_episode(&config, &mut PForce::new(0.2).unwrap(), 0).unwrap();
     (trace.tension_motor, trace.force)
 }
 

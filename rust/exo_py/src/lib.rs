@@ -1,1 +1,354 @@
+//! Python bindings of `exo_core`, built by maturin as `exo_env._core`.
+//!
+//! Thin wrappers only: convert inputs (naming the offending key in every error), run the core
+//! with the GIL released, return numpy arrays and dicts.
 
+mod convert;
+
+use exo_core::control::{Controller, PForce};
+use exo_core::env::{EnvConfig, ForceEnv, StepInfo, RATED_SPEED};
+use exo_core::params::{PlantParams, PARAM_SPECS};
+use exo_core::randomize::Randomization;
+use exo_core::rollout::run_episode;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use convert::{number, to_py, EnvKwargs};
+
+fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, value) in p.to_pairs() {
+        d.set_item(name, value)?;
+    }
+    Ok(d)
+}
+
+fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("time", info.time)?;
+    d.set_item("force", info.force)?;
+    d.set_item("force_measured", info.force_measured)?;
+    d.set_item("force_ref", info.force_ref)?;
+    d.set_item("tension_motor", info.tension_motor)?;
+    d.set_item("speed", info.speed)?;
+    d.set_item("speed_measured", info.speed_measured)?;
+    d.set_item("command", info.command)?;
+    d.set_item("mu_theta", info.mu_theta)?;
+    d.set_item("reward_tracking", info.reward_tracking)?;
+    d.set_item("reward_rate", info.reward_rate)?;
+    d.set_item("reward_safety", info.reward_safety)?;
+    Ok(d)
+}
+
+/// The force-tracking environment of the Bowden-cable rig (the core of `BowdenForce-v0`).
+#[pyclass(module = "exo_env._core", name = "CoreEnv")]
+struct CoreEnv {
+    env: ForceEnv,
+    obs: Vec<f32>,
+}
+
+#[pymethods]
+impl CoreEnv {
+    #[new]
+    #[pyo3(signature = (
+        *,
+        params = None,
+        randomize = None,
+        reference = None,
+        control_dt = 1.0e-3,
+        physics_substeps = 10,
+        episode_seconds = None,
+        action_repeat = 1,
+        force_scale = 100.0,
+        error_weight = 1.0,
+        rate_weight = 0.01,
+        safety_force = 300.0,
+        termination_penalty = 100.0,
+        preview = None,
+        pretension = None,
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        params: Option<&Bound<'_, PyAny>>,
+        randomize: Option<&Bound<'_, PyAny>>,
+        reference: Option<&Bound<'_, PyAny>>,
+        control_dt: f64,
+        physics_substeps: i64,
+        episode_seconds: Option<f64>,
+        action_repeat: i64,
+        force_scale: f64,
+        error_weight: f64,
+        rate_weight: f64,
+        safety_force: f64,
+        termination_penalty: f64,
+        preview: Option<&Bound<'_, PyAny>>,
+        pretension: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = EnvKwargs {
+            params,
+            randomize,
+            reference,
+            control_dt,
+            physics_substeps,
+            episode_seconds,
+            action_repeat,
+            force_scale,
+            error_weight,
+            rate_weight,
+            safety_force,
+            termination_penalty,
+            preview,
+            pretension,
+        }
+        .build()?;
+        let obs = vec![0.0; config.observation_dim()];
+        Ok(Self {
+            env: ForceEnv::new(config).map_err(to_py)?,
+            obs,
+        })
+    }
+
+    /// Starts an episode; returns `(observation, info)` with this episode's `params` in `info`.
+    #[pyo3(signature = (seed = None, params = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+        params: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let overrides = match params.filter(|p| !p.is_none()) {
+            Some(p) => convert::param_overrides(p, "options['params']")?,
+            None => Vec::new(),
+        };
+        let (env, obs) = (&mut self.env, &mut self.obs);
+        py.detach(|| env.reset(seed, &overrides, obs))
+            .map_err(to_py)?;
+        let info = info_dict(py, self.env.info())?;
+        info.set_item("params", params_dict(py, self.env.params())?)?;
+        Ok((PyArray1::from_slice(py, &self.obs), info))
+    }
+
+    /// Applies `action` (fraction of the rated speed in [-1, 1]); returns
+    /// `(observation, reward, terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f64,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+    )> {
+        let action = number(action, "action")?;
+        let (env, obs) = (&mut self.env, &mut self.obs);
+        let out = py.detach(|| env.step(action, obs)).map_err(to_py)?;
+        Ok((
+            PyArray1::from_slice(py, &self.obs),
+            out.reward,
+            out.terminated,
+            out.truncated,
+            info_dict(py, self.env.info())?,
+        ))
+    }
+
+    /// Runs one whole episode (reset with `seed`) under a built-in controller and returns its
+    /// trace as arrays. Controllers: `"p"` (gain `kp` in rad/s per N).
+    #[pyo3(signature = (controller, seed = 0, **gains))]
+    fn rollout<'py>(
+        &self,
+        py: Python<'py>,
+        controller: &str,
+        seed: u64,
+        gains: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut kp = 0.5;
+        if let Some(g) = gains {
+            for (k, v) in g.iter() {
+                let k: String = k.extract()?;
+                match (controller, k.as_str()) {
+                    ("p", "kp") => kp = number(&v, "kp")?,
+                    _ => {
+                        return Err(PyValueError::new_err(format!(
+                            "unknown gain `{k}` for controller '{controller}'"
+                        )))
+                    }
+                }
+            }
+        }
+        let mut ctrl: Box<dyn Controller> = match controller {
+            "p" => Box::new(PForce::new(kp).map_err(to_py)?),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown controller '{other}'; allowed: p"
+                )))
+            }
+        };
+        let config = self.env.config().clone();
+        let trace = py
+            .detach(|| run_episode(&config, ctrl.as_mut(), seed))
+            .map_err(to_py)?;
+        let d = PyDict::new(py);
+        d.set_item("time", PyArray1::from_slice(py, &trace.time))?;
+        d.set_item("force", PyArray1::from_slice(py, &trace.force))?;
+        d.set_item(
+            "force_measured",
+            PyArray1::from_slice(py, &trace.force_measured),
+        )?;
+        d.set_item("force_ref", PyArray1::from_slice(py, &trace.force_ref))?;
+        d.set_item(
+            "tension_motor",
+            PyArray1::from_slice(py, &trace.tension_motor),
+        )?;
+        d.set_item("speed", PyArray1::from_slice(py, &trace.speed))?;
+        d.set_item("command", PyArray1::from_slice(py, &trace.command))?;
+        d.set_item("angle", PyArray1::from_slice(py, &trace.motor_angle))?;
+        d.set_item("reward", trace.reward)?;
+        d.set_item("terminated", trace.terminated)?;
+        Ok(d)
+    }
+
+    /// The current episode's reference at `times`: an `(n, 4)` array of value and derivatives.
+    fn reference_values<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = times
+            .as_slice()?
+            .iter()
+            .map(|&t| self.env.reference().eval(t).to_vec())
+            .collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 4], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Energy bookkeeping and internal state of the plant (for tests and diagnostics).
+    fn plant_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let plant = self.env.plant();
+        let d = PyDict::new(py);
+        d.set_item("motor_work", plant.motor_work())?;
+        d.set_item("motor_work_error_bound", plant.motor_work_error_bound())?;
+        d.set_item("stored_energy", plant.stored_energy())?;
+        d.set_item("tension_motor", plant.cable.tension_motor)?;
+        d.set_item("tension_distal", plant.cable.tension_distal)?;
+        d.set_item("friction", plant.cable.friction)?;
+        d.set_item("motor_speed", plant.servo.speed)?;
+        d.set_item("motor_angle", plant.servo.angle)?;
+        d.set_item("motor_torque", plant.servo.torque)?;
+        Ok(d)
+    }
+
+    /// Names of the observation's entries.
+    #[getter]
+    fn observation_names(&self) -> Vec<String> {
+        self.env.config().observation_names()
+    }
+
+    /// Scale each observation entry's physical value is divided by.
+    #[getter]
+    fn observation_scales(&self) -> Vec<f64> {
+        self.env.config().observation_scales()
+    }
+
+    /// Length of the observation.
+    #[getter]
+    fn observation_dim(&self) -> usize {
+        self.env.config().observation_dim()
+    }
+
+    /// Agent steps per episode.
+    #[getter]
+    fn max_steps(&self) -> u64 {
+        self.env.config().max_steps()
+    }
+
+    /// Seconds of simulated time per agent step.
+    #[getter]
+    fn step_seconds(&self) -> f64 {
+        let c = self.env.config();
+        c.control_dt * c.action_repeat as f64
+    }
+
+    /// Period of the reference (or the gait period) used for the phase observation (s).
+    #[getter]
+    fn period(&self) -> f64 {
+        let c = self.env.config();
+        c.reference.period().unwrap_or(c.params.gait_period)
+    }
+
+    /// This episode's physical parameters.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, self.env.params())
+    }
+
+    /// Agent steps taken in this episode.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.env.steps()
+    }
+}
+
+/// Every physical parameter: name, default, min, max, integer, unit, doc.
+#[pyfunction]
+fn param_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    PARAM_SPECS
+        .iter()
+        .map(|s| {
+            let d = PyDict::new(py);
+            d.set_item("name", s.name)?;
+            d.set_item("default", s.default)?;
+            d.set_item("min", s.min)?;
+            d.set_item("max", s.max)?;
+            d.set_item("integer", s.integer)?;
+            d.set_item("unit", s.unit)?;
+            d.set_item("doc", s.doc)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The default training ranges: name -> (low, high, distribution).
+#[pyfunction]
+fn training_ranges(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for r in Randomization::training().ranges() {
+        d.set_item(r.name(), (r.low, r.high, r.dist.name()))?;
+    }
+    Ok(d)
+}
+
+/// Default environment configuration values that Python mirrors in its keyword defaults.
+#[pyfunction]
+fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let c = EnvConfig::default();
+    let d = PyDict::new(py);
+    d.set_item("control_dt", c.control_dt)?;
+    d.set_item("physics_substeps", c.physics_substeps)?;
+    d.set_item("action_repeat", c.action_repeat)?;
+    d.set_item("force_scale", c.force_scale)?;
+    d.set_item("error_weight", c.error_weight)?;
+    d.set_item("rate_weight", c.rate_weight)?;
+    d.set_item("safety_force", c.safety_force)?;
+    d.set_item("termination_penalty", c.termination_penalty)?;
+    d.set_item("preview", c.preview.clone())?;
+    Ok(d)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CoreEnv>()?;
+    m.add_function(wrap_pyfunction!(param_specs, m)?)?;
+    m.add_function(wrap_pyfunction!(training_ranges, m)?)?;
+    m.add_function(wrap_pyfunction!(defaults, m)?)?;
+    m.add("RATED_SPEED", RATED_SPEED)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,55 @@
+# exo-env: every target sets up what it needs (a virtual environment in .venv, the Rust build).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+export PYO3_PYTHON := $(abspath $(PY))
+export VIRTUAL_ENV := $(abspath $(VENV))
+
+RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
+
+.PHONY: all build test test-rust test-python lint bench bench-rust clean
+
+all: build
+
+# The virtual environment with maturin, the build tool of the Rust extension.
+$(VENV)/.venv:
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip "maturin>=1.9.4,<2"
+	touch $@
+
+# The Rust extension exo_env._core, built and installed in development (editable) mode into
+# .venv together with the runtime, train and dev dependencies.
+$(VENV)/.built: $(VENV)/.venv $(RUST_SOURCES) pyproject.toml
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev
+	touch $@
+
+build: $(VENV)/.built
+
+test: test-rust lint test-python
+
+test-rust: $(VENV)/.venv
+	cargo fmt --all -- --check
+	cargo clippy --all-targets -- -D warnings
+	cargo test
+
+test-python: build
+	$(PY) -m pytest
+
+PY_SOURCES := exo_env baselines agents benchmarks tests
+
+lint: build
+	$(VENV)/bin/ruff check $(PY_SOURCES)
+	$(VENV)/bin/ruff format --check $(PY_SOURCES)
+	$(VENV)/bin/mypy
+	$(PY) -m mypy.stubtest exo_env._core
+
+# The main job. For now: the paper's friction experiment (section 4.2).
+bench: build
+	$(PY) -m benchmarks.friction
+
+# Criterion benchmark of one control step.
+bench-rust:
+	cargo bench -p exo_core --bench step
+
+clean:
+	rm -rf $(VENV) target

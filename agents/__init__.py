@@ -1,0 +1,1 @@
+"""Residual-RL agents (stable-baselines3) on top of the classical controllers."""

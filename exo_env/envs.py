@@ -1,0 +1,273 @@
+"""Gymnasium environments of the Bowden-cable force-loading rig."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from exo_env import _core
+from exo_env.references import load_reference
+
+_DEFAULTS = _core.defaults()
+
+#: Bound of the observation Box for every entry but the gait phase (which lies in [-1, 1]).
+OBSERVATION_BOUND = 1.0e6
+
+
+class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Force tracking with a servo pulling a Bowden cable against a spring.
+
+    ## Description
+
+    A wearable knee exoskeleton's integrated servo (HT-02, 6:1 reducer, 250 r/min rated) pulls
+    the inner cable of a Bowden cable whose far end stretches a grounded spring; a force sensor
+    reads the spring force. Sheath friction (capstan law, strong hysteresis: about 43 % of the
+    motor-side tension is lost on the default rig) and the weak motor make tracking a force
+    profile hard. The rig and its controllers are from "Active Loading Control Design for a
+    Wearable Exoskeleton with a Bowden Cable for Transmission" (Actuators 10(6):108, 2021). The
+    physics runs in Rust (``exo_env._core``) at ``control_dt / physics_substeps`` (10 kHz by
+    default); the agent acts at ``control_dt × action_repeat``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the servo speed command at the output shaft as a fraction
+    of the rated speed (26.18 rad/s). Values outside [-1, 1], NaN or a wrong shape raise
+    ``ValueError`` (nothing is clipped silently).
+
+    ## Observation Space
+
+    ``Box(-1e6, 1e6, (10 + len(preview),), float32)`` (the phase entries in [-1, 1]), each entry
+    a physical quantity divided by a fixed scale (``env.unwrapped.observation_scales``), named in
+    ``env.unwrapped.observation_names``:
+
+    | entry | quantity | scale |
+    |---|---|---|
+    | ``force_measured`` | force sensor reading (N) | 100 |
+    | ``force_ref`` | reference force (N) | 100 |
+    | ``force_ref_d1..d3`` | its 1st–3rd time derivatives | 2e3, 1e5, 5e6 |
+    | ``force_ref_preview_<h>ms`` | reference ``h`` ahead, one per ``preview`` horizon | 100 |
+    | ``tracking_error`` | reference minus reading (N) | 100 |
+    | ``speed_measured`` | encoder speed at the output shaft (rad/s) | 26.18 |
+    | ``command`` | servo command applied in the last period (rad/s) | 26.18 |
+    | ``phase_sin``, ``phase_cos`` | gait phase ``2π t / period`` | 1 |
+
+    ## Rewards
+
+    Per agent step: ``-error_weight · mean((F_ref − F)/force_scale)²`` over the held control
+    periods (``F`` the true distal force), ``- rate_weight · (Δaction)²``, and
+    ``- termination_penalty`` on a safety termination. The terms are in ``info`` as
+    ``reward_tracking``, ``reward_rate`` and ``reward_safety``.
+
+    ## Starting State
+
+    Each reset draws the episode's physical parameters (``randomize``), then pre-tensions the
+    cable as on the rig: the slack is taken up and the motor turns at 0.2 r/min until the
+    force reading exceeds 5 N (``pretension=False`` starts from a slack cable at rest).
+
+    ## Episode End
+
+    Terminated when the true force exceeds ``safety_force`` (300 N); truncated after
+    ``episode_seconds`` (three gait cycles of the reference by default).
+
+    ## Arguments
+
+    - ``params``: dict of physical parameters (``exo_env.param_specs()`` lists them).
+    - ``randomize``: ``False``, ``True`` (the training ranges, ``exo_env.training_ranges()``),
+      or a dict ``name -> (low, high[, "uniform" | "log_uniform"])``.
+    - ``reference``: ``"knee"``, ``"hip"``, ``"ankle"``, ``"sweep"``, ``"step"``,
+      ``"multisine"``, ``"constant"``, or a dict with ``name`` and the profile's options;
+      ``{"name": "csv", "path": ...}`` loads a user profile (columns ``time,force``).
+    - ``control_dt`` (1e-3 s), ``physics_substeps`` (10), ``episode_seconds``,
+      ``action_repeat`` (1), ``force_scale`` (100 N), ``error_weight`` (1), ``rate_weight``
+      (0.01), ``safety_force`` (300 N), ``termination_penalty`` (100), ``preview`` horizons
+      in s ((0.01, 0.05, 0.1)), ``pretension`` (``True``, ``False`` or a dict with
+      ``force``, ``speed_rpm``, ``timeout``), ``render_mode`` (``None`` or ``"rgb_array"``).
+
+    ``reset(options={"params": {...}})`` fixes parameters for that episode (after randomisation).
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        *,
+        params: Mapping[str, float] | None = None,
+        randomize: bool | Mapping[str, Any] = False,
+        reference: str | Mapping[str, Any] = "knee",
+        control_dt: float = _DEFAULTS["control_dt"],
+        physics_substeps: int = _DEFAULTS["physics_substeps"],
+        episode_seconds: float | None = None,
+        action_repeat: int = _DEFAULTS["action_repeat"],
+        force_scale: float = _DEFAULTS["force_scale"],
+        error_weight: float = _DEFAULTS["error_weight"],
+        rate_weight: float = _DEFAULTS["rate_weight"],
+        safety_force: float = _DEFAULTS["safety_force"],
+        termination_penalty: float = _DEFAULTS["termination_penalty"],
+        preview: Sequence[float] = tuple(_DEFAULTS["preview"]),
+        pretension: bool | Mapping[str, float] = True,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ) -> None:
+        if unknown:
+            raise ValueError(
+                f"unknown keyword argument(s) {sorted(unknown)} for BowdenForce-v0; allowed: "
+                + ", ".join(_KEYWORDS)
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
+            )
+        self._core = _core.CoreEnv(
+            params=params,
+            randomize=randomize,
+            reference=load_reference(reference),
+            control_dt=_float("control_dt", control_dt),
+            physics_substeps=_int("physics_substeps", physics_substeps),
+            episode_seconds=None
+            if episode_seconds is None
+            else _float("episode_seconds", episode_seconds),
+            action_repeat=_int("action_repeat", action_repeat),
+            force_scale=_float("force_scale", force_scale),
+            error_weight=_float("error_weight", error_weight),
+            rate_weight=_float("rate_weight", rate_weight),
+            safety_force=_float("safety_force", safety_force),
+            termination_penalty=_float("termination_penalty", termination_penalty),
+            preview=list(preview),
+            pretension=pretension,
+        )
+        self.render_mode = render_mode
+        self.observation_names: list[str] = list(self._core.observation_names)
+        self.observation_scales = np.asarray(self._core.observation_scales, dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        # The scaled quantities are O(1) in use; the bound only says they are finite.
+        high = np.full(self._core.observation_dim, OBSERVATION_BOUND, dtype=np.float32)
+        high[-2:] = 1.0
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.max_steps: int = self._core.max_steps
+        self.dt: float = self._core.step_seconds
+        self._seeded = False
+        self._history: dict[str, list[float]] = {}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        params = None
+        if options is not None:
+            if not isinstance(options, Mapping):
+                raise ValueError(f"options must be a dict, got {type(options).__name__}")
+            extra = set(options) - {"params"}
+            if extra:
+                raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
+            params = options.get("params")
+        if seed is not None:
+            core_seed: int | None = int(seed)
+        elif not self._seeded:
+            core_seed = int(self.np_random.integers(0, 2**63))
+        else:
+            core_seed = None
+        self._seeded = True
+        obs, info = self._core.reset(seed=core_seed, params=params)
+        if self.render_mode is not None:
+            self._history = {k: [info[k]] for k in ("time", "force", "force_measured", "force_ref")}
+        return obs, info
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        a = np.asarray(action)
+        if a.shape != (1,):
+            raise ValueError(f"action must have shape (1,), got shape {a.shape}")
+        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+            raise ValueError(f"action must be a real number array, got dtype {a.dtype}")
+        obs, reward, terminated, truncated, info = self._core.step(float(a[0]))
+        if self.render_mode is not None:
+            for k, values in self._history.items():
+                values.append(info[k])
+        return obs, reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        return render_force_plot(self._history)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """This episode's physical parameters."""
+        return dict(self._core.params)
+
+    def plant_state(self) -> dict[str, float]:
+        """Internal state and energy bookkeeping of the plant (diagnostics and tests)."""
+        return dict(self._core.plant_state())
+
+    def rollout(self, controller: str, seed: int = 0, **gains: float) -> dict[str, Any]:
+        """Runs one whole episode under a controller built into the core (``"p"``: gain
+        ``kp`` in rad/s per N) and returns its trace as arrays (``time``, ``force``,
+        ``force_measured``, ``force_ref``, ``tension_motor``, ``speed``, ``command``,
+        ``angle``) with the episode's ``reward`` and ``terminated``."""
+        return dict(self._core.rollout(controller, seed=seed, **gains))
+
+    def reference_values(self, times: np.ndarray) -> np.ndarray:
+        """The episode's reference at ``times``: rows of value and first three derivatives."""
+        return self._core.reference_values(np.ascontiguousarray(times, dtype=np.float64))
+
+
+_KEYWORDS = (
+    "params",
+    "randomize",
+    "reference",
+    "control_dt",
+    "physics_substeps",
+    "episode_seconds",
+    "action_repeat",
+    "force_scale",
+    "error_weight",
+    "rate_weight",
+    "safety_force",
+    "termination_penalty",
+    "preview",
+    "pretension",
+    "render_mode",
+)
+
+
+def _float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {type(value).__name__}")
+    return float(value)
+
+
+def _int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
+def render_force_plot(history: Mapping[str, Sequence[float]]) -> np.ndarray:
+    """Draws force and reference over time, like the paper's force-response figures."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 3.6), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    t = history.get("time", [])
+    ax.plot(t, history.get("force_ref", []), "k--", lw=1.2, label="command $F_d$")
+    ax.plot(t, history.get("force", []), "C3", lw=1.4, label="response $F$")
+    ax.plot(t, history.get("force_measured", []), "C0", lw=0.6, alpha=0.5, label="sensor")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
