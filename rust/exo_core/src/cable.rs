@@ -22,11 +22,12 @@
 //! slack the node stays where it was. A held motor position gives the same root again: no creep.
 
 /// Cable stiffnesses and friction state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Cable {
     k1: f64,
     k2: f64,
     sigma0: f64,
+    inv_sigma0: f64,
     /// Node position (m).
     x: f64,
     /// Anchor of the pre-sliding spring (m).
@@ -42,6 +43,8 @@ pub struct Cable {
     /// Motor-end position and d x / d a of the last solution, to predict the next root.
     last_a: f64,
     node_gain: f64,
+    /// The far-side slope the node gain was computed for (it only changes with the branch).
+    gain_slope: f64,
 }
 
 #[derive(Clone, Copy)]
@@ -60,6 +63,7 @@ impl Cable {
             k1,
             k2,
             sigma0,
+            inv_sigma0: 1.0 / sigma0,
             x: 0.0,
             w: 0.0,
             tension_motor: 0.0,
@@ -68,6 +72,7 @@ impl Cable {
             tangent_stiffness: 0.0,
             last_a: 0.0,
             node_gain: 0.0,
+            gain_slope: f64::NAN,
         }
     }
 
@@ -80,7 +85,7 @@ impl Cable {
     pub fn stored_energy(&self, a: f64) -> f64 {
         let sp = (a - self.x).max(0.0);
         let sd = self.x.max(0.0);
-        let sf = self.friction / self.sigma0;
+        let sf = self.friction * self.inv_sigma0;
         0.5 * (self.k1 * sp * sp + self.k2 * sd * sd + self.sigma0 * sf * sf)
     }
 
@@ -160,12 +165,15 @@ impl Cable {
         self.x = x;
         self.friction = e.friction;
         // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.
-        self.w = x - e.friction / self.sigma0;
+        self.w = x - e.friction * self.inv_sigma0;
         self.tension_motor = if a > x { self.k1 * (a - x) } else { 0.0 };
         self.tension_distal = if x > 0.0 { self.k2 * x } else { 0.0 };
         self.last_a = a;
         if a > x {
-            self.node_gain = self.k1 / (self.k1 + e.far_slope);
+            if e.far_slope != self.gain_slope {
+                self.gain_slope = e.far_slope;
+                self.node_gain = self.k1 / (self.k1 + e.far_slope);
+            }
             self.tangent_stiffness = e.far_slope * self.node_gain;
         } else {
             self.node_gain = 0.0;

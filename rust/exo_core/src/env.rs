@@ -427,7 +427,8 @@ impl ForceEnv {
             self.latency
                 .reset(params.command_latency as usize, pt.speed);
             self.encoder = Encoder::new(&params, self.plant.servo.angle);
-            let periods = (pt.timeout / self.config.control_dt).ceil() as u64;
+            // At least one period, so that the sensors have been read once.
+            let periods = ((pt.timeout / self.config.control_dt).ceil() as u64).max(1);
             for _ in 0..periods {
                 self.control_period(pt.speed, 0.0);
                 if self.info.force_measured > pt.force {
@@ -462,7 +463,9 @@ impl ForceEnv {
         let repeat = self.config.action_repeat;
         let mut tracking = 0.0;
         let mut terminated = false;
+        let mut periods = 0;
         for _ in 0..repeat {
+            periods += 1;
             self.control_period(u, self.time);
             self.time += self.config.control_dt;
             self.refresh_reference();
@@ -473,7 +476,7 @@ impl ForceEnv {
                 break;
             }
         }
-        let tracking = tracking / repeat as f64;
+        let tracking = tracking / periods as f64;
         let da = action - self.last_action;
         let rate = -self.config.rate_weight * da * da;
         let safety = if terminated {

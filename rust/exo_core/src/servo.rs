@@ -51,7 +51,7 @@ impl ServoGains {
 ///
 /// A `Servo` caches a factor of its implicit update, so step it always with the same gains and
 /// time step (make a new one when they change).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Servo {
     /// Coupling term and the inverse of the implicit update's denominator, cached because the
     /// coupling only changes when the cable changes branch.

@@ -309,7 +309,7 @@ fn param_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
             d.set_item("max", s.max)?;
             d.set_item("integer", s.integer)?;
             d.set_item("unit", s.unit)?;
-            d.set_item("doc", s.doc)?;
+            d.set_item("doc", s.doc.trim())?;
             Ok(d)
         })
         .collect()
