@@ -1,3 +1,6 @@
+//! A plain stepping loop for profilers (perf, valgrind): `profile_step [substeps] [steps]`.
+//! Timings for reports come from the criterion benchmark (`cargo bench --bench step`).
+
 use exo_core::env::{EnvConfig, ForceEnv};
 fn main() {
     let substeps: u32 = std::env::args()
@@ -13,7 +16,10 @@ fn main() {
     let mut obs = vec![0.0f32; config.observation_dim()];
     env.reset(Some(0), &[], &mut obs).unwrap();
     let t = std::time::Instant::now();
-    let n = 2_000_000u64;
+    let n: u64 = std::env::args()
+        .nth(2)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(2_000_000);
     for k in 0..n {
         let action = 0.3 * ((k as f64) * 0.004).sin();
         let out = env.step(action, &mut obs).unwrap();

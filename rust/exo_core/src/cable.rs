@@ -45,6 +45,9 @@ pub struct Cable {
     node_gain: f64,
     /// The far-side slope the node gain was computed for (it only changes with the branch).
     gain_slope: f64,
+    /// Whether the last solve ended on another piece of the law than the one before.
+    pub changed_branch: bool,
+    branch: (bool, bool, u8),
 }
 
 #[derive(Clone, Copy)]
@@ -54,6 +57,9 @@ struct Eval {
     friction: f64,
     /// d(T_d + F_f)/dx
     far_slope: f64,
+    /// Which piece of the piecewise-linear law: motor side taut, distal side taut, friction
+    /// state (0 stick, 1 upper bound, 2 lower bound).
+    branch: (bool, bool, u8),
 }
 
 impl Cable {
@@ -73,7 +79,14 @@ impl Cable {
             last_a: 0.0,
             node_gain: 0.0,
             gain_slope: f64::NAN,
+            changed_branch: false,
+            branch: (false, false, 0),
         }
+    }
+
+    /// Stiffness of the motor-side half k_1 (N/m), the largest slope of T_p in x_p.
+    pub fn motor_side_stiffness(&self) -> f64 {
+        self.k1
     }
 
     /// Node position (m).
@@ -104,18 +117,19 @@ impl Cable {
         let stick = self.sigma0 * (x - self.w);
         let upper = c_plus * td;
         let lower = -c_minus * td;
-        let (friction, dfriction) = if stick > upper {
-            (upper, c_plus * dtd)
+        let (friction, dfriction, state) = if stick > upper {
+            (upper, c_plus * dtd, 1)
         } else if stick < lower {
-            (lower, -c_minus * dtd)
+            (lower, -c_minus * dtd, 2)
         } else {
-            (stick, self.sigma0)
+            (stick, self.sigma0, 0)
         };
         Eval {
             residual: tp - td - friction,
             slope: dtp - dtd - dfriction,
             friction,
             far_slope: dtd + dfriction,
+            branch: (a > x, x > 0.0, state),
         }
     }
 
@@ -162,6 +176,8 @@ impl Cable {
                 break;
             }
         }
+        self.changed_branch = e.branch != self.branch;
+        self.branch = e.branch;
         self.x = x;
         self.friction = e.friction;
         // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.

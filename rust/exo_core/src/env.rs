@@ -552,7 +552,7 @@ impl ForceEnv {
         }
         let mut i = 5;
         for &h in &self.config.preview {
-            obs[i] = (self.reference.eval(self.time + h)[0] / FORCE_SCALE) as f32;
+            obs[i] = (self.reference.value(self.time + h) / FORCE_SCALE) as f32;
             i += 1;
         }
         let phase = std::f64::consts::TAU * self.time / self.period;

@@ -22,10 +22,12 @@ pub struct Plant {
     /// Analogue part of the force sensor.
     pub force_sensor: ForceSensor,
     lever: f64,
+    mu_theta: f64,
     c_plus: f64,
     c_minus: f64,
     work: f64,
     work_error: f64,
+    work_throughput: f64,
     delayed_command: f64,
 }
 
@@ -42,10 +44,12 @@ impl Plant {
             command_delay: DelayLine::new(0, 0.0),
             force_sensor: ForceSensor::new(params, dt),
             lever: 0.0,
+            mu_theta: f64::NAN,
             c_plus: 0.0,
             c_minus: 0.0,
             work: 0.0,
             work_error: 0.0,
+            work_throughput: 0.0,
             delayed_command: 0.0,
         };
         plant.reset(params, dt)?;
@@ -64,9 +68,11 @@ impl Plant {
             .reset(delay_samples(params.loop_delay, dt), 0.0);
         self.force_sensor.reset(params, dt);
         self.lever = params.sheave_radius / params.gear_ratio;
+        self.mu_theta = f64::NAN;
         self.set_mu_theta(params.mu_theta);
         self.work = 0.0;
         self.work_error = 0.0;
+        self.work_throughput = 0.0;
         self.delayed_command = 0.0;
         Ok(())
     }
@@ -93,8 +99,11 @@ impl Plant {
 
     /// Sets the current friction factor μΘ (the bend of the sheath).
     pub fn set_mu_theta(&mut self, mu_theta: f64) {
-        self.c_plus = mu_theta.exp_m1();
-        self.c_minus = -(-mu_theta).exp_m1();
+        if mu_theta != self.mu_theta {
+            self.mu_theta = mu_theta;
+            self.c_plus = mu_theta.exp_m1();
+            self.c_minus = -(-mu_theta).exp_m1();
+        }
     }
 
     /// Cable travel at the motor end, x_p = r_m θ_out (m).
@@ -119,11 +128,17 @@ impl Plant {
     }
 
     /// Bound on the error of [`Plant::motor_work`] (J): along a step the motor-side tension is
-    /// piecewise linear in the cable travel, so the trapezoidal rule is exact unless the step
-    /// crosses a kink (stick to slip, slack to taut), where it is off by at most
-    /// |Δslope| Δx² / 8.
+    /// piecewise linear in the cable travel with slopes in [0, k_1], so the trapezoidal rule is
+    /// exact within one branch of the friction law and off by at most k_1 Δx² / 8 in a step
+    /// that changes branch (stick to slip, slack to taut).
     pub fn motor_work_error_bound(&self) -> f64 {
         self.work_error
+    }
+
+    /// Sum of the magnitudes of the work increments since reset (J): the scale of the
+    /// round-off and discretisation error of [`Plant::motor_work`].
+    pub fn motor_work_throughput(&self) -> f64 {
+        self.work_throughput
     }
 
     /// Energy stored in the cable, spring and friction pre-sliding spring (J).
@@ -157,8 +172,12 @@ impl Plant {
         self.cable
             .solve_with(x - self.params.slack, self.c_plus, self.c_minus);
         let dx = x - x_before;
-        self.work += 0.5 * (tension_before + self.cable.tension_motor) * dx;
-        self.work_error += 0.125 * (self.cable.tangent_stiffness - tangent_before).abs() * dx * dx;
+        let dw = 0.5 * (tension_before + self.cable.tension_motor) * dx;
+        self.work += dw;
+        self.work_throughput += dw.abs();
+        if self.cable.changed_branch {
+            self.work_error += 0.125 * self.cable.motor_side_stiffness() * dx * dx;
+        }
         self.force_sensor.physics_step(self.cable.tension_distal);
     }
 }

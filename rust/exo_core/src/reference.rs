@@ -38,6 +38,16 @@ pub struct Gait {
     pub peaks: Vec<Peak>,
 }
 
+impl Gait {
+    /// `t − center` wrapped into [−period/2, period/2).
+    #[inline]
+    fn wrapped_offset(&self, t: f64, center: f64) -> f64 {
+        let half = 0.5 * self.period;
+        let shifted = t - center + half;
+        shifted - self.period * (shifted / self.period).floor() - half
+    }
+}
+
 /// A linear chirp `offset + amplitude · sin φ(t)`, from `f0` to `f1` over `duration`, then at `f1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sweep {
@@ -379,6 +389,25 @@ impl Reference {
         }
     }
 
+    /// Value at time `t` (s), cheaper than [`Reference::eval`] for gait profiles.
+    #[inline]
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Self::Gait(g) => {
+                let mut v = g.base;
+                for p in &g.peaks {
+                    let offset = g.wrapped_offset(t, p.center);
+                    if offset.abs() < 8.0 * p.width {
+                        let z = offset / p.width;
+                        v += p.amplitude * (-0.5 * z * z).exp();
+                    }
+                }
+                v
+            }
+            _ => self.eval(t)[0],
+        }
+    }
+
     /// Value and its first three derivatives at time `t` (s).
     #[inline]
     pub fn eval(&self, t: f64) -> Derivatives {
@@ -388,10 +417,8 @@ impl Reference {
                 // Peaks are at most a twelfth of the period wide (checked by `Reference::gait`),
                 // so the other repetitions of a peak contribute less than e^{-18} of it.
                 let mut d = [g.base, 0.0, 0.0, 0.0];
-                let half = 0.5 * g.period;
                 for p in &g.peaks {
-                    let shifted = t - p.center + half;
-                    let offset = shifted - g.period * (shifted / g.period).floor() - half;
+                    let offset = g.wrapped_offset(t, p.center);
                     // Beyond 8 widths a bump is below e^{-32} of its height: skip the exp.
                     if offset.abs() < 8.0 * p.width {
                         add(&mut d, gaussian(offset, 0.0, p.width, p.amplitude));

@@ -69,7 +69,11 @@ fn action(policy: &Policy, k: usize) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    // 256 cases by default; PROPTEST_CASES sets another count for a longer run.
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(256),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn state_stays_finite_and_friction_is_passive(
@@ -102,7 +106,11 @@ proptest! {
             let tolerance = plant.motor_work_error_bound() + 1e-9 * (1.0 + stored + plant.motor_work().abs());
             prop_assert!(
                 plant.motor_work() >= stored - tolerance,
-                "work {} < stored {}", plant.motor_work(), stored
+                "work {} < stored {} (bound {}, throughput {})",
+                plant.motor_work(),
+                stored,
+                plant.motor_work_error_bound(),
+                plant.motor_work_throughput()
             );
             if out.terminated || out.truncated {
                 break;
