@@ -1,1 +1,124 @@
-"""The paper's classical controllers as policies with SB3's predict interface."""
+"""The paper's classical controllers as policies with stable-baselines3's ``predict`` interface.
+
+The controllers live in Rust (``exo_env._core``); this package only wraps them::
+
+    import gymnasium as gym
+    import exo_env
+    from baselines import make_policy
+
+    env = gym.make("exo_env/BowdenForce-v0")
+    policy = make_policy("dob_ffpd", env)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, episode_start=True)
+
+``stable_baselines3.common.evaluation.evaluate_policy(policy, vec_env)`` runs them unchanged:
+a policy keeps one controller per environment of a batch and resets the ones whose
+``episode_start`` is set.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from exo_env import _core
+
+#: Names of the presets: P, PD, PID force loop around a PID speed loop, FFPD, DOB + FFPD, and
+#: the open-loop speed command used for identification sweeps.
+PRESETS: tuple[str, ...] = tuple(_core.preset_names())
+
+__all__ = ["PRESETS", "ControllerPolicy", "make_policy", "preset_settings"]
+
+
+def preset_settings(name: str, **overrides: float) -> dict[str, float]:
+    """Every setting of preset ``name`` (its tuned defaults with ``overrides`` applied)."""
+    return dict(_core.preset_settings(name, **overrides))
+
+
+class ControllerPolicy:
+    """A classical controller preset served with SB3's ``predict`` interface.
+
+    Args:
+        preset: one of :data:`PRESETS`.
+        dt: the environment's step (control period × action repeat), s.
+        n_preview: number of reference-preview entries in the observation.
+        **settings: overrides of the preset's settings (see :func:`preset_settings`).
+    """
+
+    def __init__(self, preset: str, dt: float = 1e-3, n_preview: int = 3, **settings: float):
+        self.preset = preset
+        self.dt = float(dt)
+        self.n_preview = int(n_preview)
+        self._settings = settings
+        self._controllers = _core.Controllers(
+            preset, 1, dt=self.dt, n_preview=self.n_preview, **settings
+        )
+        self._fresh = True
+
+    @property
+    def settings(self) -> dict[str, float]:
+        """Every setting in effect."""
+        return dict(self._controllers.settings)
+
+    def reset(self) -> None:
+        """Resets every controller (as at the start of an episode)."""
+        self._controllers.reset()
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | bool | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for one observation ``(dim,)`` or a batch ``(n, dim)``; returns ``(action, state)``.
+
+        ``episode_start`` (a bool or one per environment) resets the matching controllers. A
+        change of batch size resets all of them.
+        """
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = np.ascontiguousarray(obs[None] if single else obs)
+        if batch.ndim != 2:
+            raise ValueError(f"observation must have shape (dim,) or (n, dim), got {obs.shape}")
+        n = batch.shape[0]
+        if len(self._controllers) != n:
+            self._controllers.resize(n)
+            self._controllers.reset()
+        if episode_start is not None:
+            mask = np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,))
+            self._controllers.reset(np.ascontiguousarray(mask))
+        actions = self._controllers.act(batch)
+        return (actions[0] if single else actions), state
+
+    def __repr__(self) -> str:
+        return f"ControllerPolicy({self.preset!r}, dt={self.dt}, n_preview={self.n_preview})"
+
+
+def _env_layout(env: Any) -> tuple[float, int]:
+    """The step ``dt`` and preview count of a Gymnasium env, vector env or SB3 VecEnv."""
+    if hasattr(env, "get_attr"):  # SB3 VecEnv
+        dt = env.get_attr("dt", [0])[0]
+        names = env.get_attr("observation_names", [0])[0]
+    else:
+        base = getattr(env, "unwrapped", env)
+        if not hasattr(base, "observation_names") and hasattr(env, "envs"):
+            base = env.envs[0].unwrapped  # gymnasium SyncVectorEnv
+        dt = base.dt
+        names = base.observation_names
+    n_preview = sum(name.startswith("force_ref_preview_") for name in names)
+    return float(dt), n_preview
+
+
+def make_policy(name: str, env: Any = None, **overrides: float) -> ControllerPolicy:
+    """The controller preset ``name`` as a policy.
+
+    With ``env`` (a BowdenForce environment, a vector of them or an SB3 VecEnv) the controller
+    runs at its step and reads its observation layout; without, at 1 ms with three previews.
+    ``overrides`` change the preset's settings; an unknown name or setting raises ``ValueError``.
+    """
+    if env is None:
+        return ControllerPolicy(name, **overrides)
+    dt, n_preview = _env_layout(env)
+    return ControllerPolicy(name, dt=dt, n_preview=n_preview, **overrides)

@@ -21,6 +21,7 @@ pub mod control;
 pub mod delay;
 pub mod env;
 pub mod error;
+pub mod identify;
 pub mod params;
 pub mod plant;
 pub mod randomize;

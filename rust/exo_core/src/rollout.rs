@@ -13,6 +13,7 @@ pub struct Trace {
     pub force_ref: Vec<f64>,
     pub tension_motor: Vec<f64>,
     pub speed: Vec<f64>,
+    pub speed_measured: Vec<f64>,
     pub command: Vec<f64>,
     pub motor_angle: Vec<f64>,
     pub reward: f64,
@@ -27,6 +28,7 @@ impl Trace {
         self.force_ref.push(info.force_ref);
         self.tension_motor.push(info.tension_motor);
         self.speed.push(info.speed);
+        self.speed_measured.push(info.speed_measured);
         self.command.push(info.command);
         self.motor_angle.push(angle);
     }

@@ -445,3 +445,16 @@ impl EnvKwargs<'_, '_> {
         Ok(config)
     }
 }
+
+/// `(name, value)` pairs from a dict of controller settings.
+pub fn settings_list(obj: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>> {
+    let mut out = Vec::new();
+    if let Some(d) = obj {
+        for (k, v) in d.iter() {
+            let k = key(&k, "settings")?;
+            let value = number(&v, &k)?;
+            out.push((k, value));
+        }
+    }
+    Ok(out)
+}

@@ -5,7 +5,7 @@
 
 mod convert;
 
-use exo_core::control::{Controller, PForce};
+use exo_core::control::preset;
 use exo_core::env::{EnvConfig, ForceEnv, StepInfo, RATED_SPEED};
 use exo_core::params::{PlantParams, PARAM_SPECS};
 use exo_core::randomize::Randomization;
@@ -15,7 +15,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use convert::{number, to_py, EnvKwargs};
+use convert::{number, settings_list, to_py, EnvKwargs};
+
+mod controllers;
 
 fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -156,57 +158,36 @@ impl CoreEnv {
         ))
     }
 
-    /// Runs one whole episode (reset with `seed`) under a built-in controller and returns its
-    /// trace as arrays. Controllers: `"p"` (gain `kp` in rad/s per N).
-    #[pyo3(signature = (controller, seed = 0, **gains))]
+    /// Runs one whole episode (reset with `seed`) under a controller preset (settings override
+    /// its defaults) and returns its trace as arrays.
+    #[pyo3(signature = (controller, seed = 0, **settings))]
     fn rollout<'py>(
         &self,
         py: Python<'py>,
         controller: &str,
         seed: u64,
-        gains: Option<&Bound<'py, PyDict>>,
+        settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let mut kp = 0.5;
-        if let Some(g) = gains {
-            for (k, v) in g.iter() {
-                let k: String = k.extract()?;
-                match (controller, k.as_str()) {
-                    ("p", "kp") => kp = number(&v, "kp")?,
-                    _ => {
-                        return Err(PyValueError::new_err(format!(
-                            "unknown gain `{k}` for controller '{controller}'"
-                        )))
-                    }
-                }
-            }
-        }
-        let mut ctrl: Box<dyn Controller> = match controller {
-            "p" => Box::new(PForce::new(kp).map_err(to_py)?),
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown controller '{other}'; allowed: p"
-                )))
-            }
-        };
         let config = self.env.config().clone();
+        let dt = config.control_dt * config.action_repeat as f64;
+        let mut ctrl = preset::build(controller, dt, &settings_list(settings)?).map_err(to_py)?;
         let trace = py
             .detach(|| run_episode(&config, ctrl.as_mut(), seed))
             .map_err(to_py)?;
         let d = PyDict::new(py);
-        d.set_item("time", PyArray1::from_slice(py, &trace.time))?;
-        d.set_item("force", PyArray1::from_slice(py, &trace.force))?;
-        d.set_item(
-            "force_measured",
-            PyArray1::from_slice(py, &trace.force_measured),
-        )?;
-        d.set_item("force_ref", PyArray1::from_slice(py, &trace.force_ref))?;
-        d.set_item(
-            "tension_motor",
-            PyArray1::from_slice(py, &trace.tension_motor),
-        )?;
-        d.set_item("speed", PyArray1::from_slice(py, &trace.speed))?;
-        d.set_item("command", PyArray1::from_slice(py, &trace.command))?;
-        d.set_item("angle", PyArray1::from_slice(py, &trace.motor_angle))?;
+        for (name, values) in [
+            ("time", &trace.time),
+            ("force", &trace.force),
+            ("force_measured", &trace.force_measured),
+            ("force_ref", &trace.force_ref),
+            ("tension_motor", &trace.tension_motor),
+            ("speed", &trace.speed),
+            ("speed_measured", &trace.speed_measured),
+            ("command", &trace.command),
+            ("angle", &trace.motor_angle),
+        ] {
+            d.set_item(name, PyArray1::from_slice(py, values))?;
+        }
         d.set_item("reward", trace.reward)?;
         d.set_item("terminated", trace.terminated)?;
         Ok(d)
@@ -345,6 +326,7 @@ fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
+    controllers::register(m)?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(training_ranges, m)?)?;
     m.add_function(wrap_pyfunction!(defaults, m)?)?;

@@ -1,0 +1,164 @@
+"""Tunes each classical preset once on the nominal rig, by coordinate-wise grid search.
+
+The objective is the force RMSE (true distal force against the reference) over three gait
+cycles of the knee profile on the default rig, averaged over three sensor-noise seeds; DOB
+settings must also satisfy the robust-stability condition of Eq. (15) against the rig's actual
+loop (Eq. 27 with its 5 ms delay). Each
+setting in turn is set to the best value of its grid with the others held, for a few passes.
+The presets' defaults in ``rust/exo_core/src/control/preset.rs`` are the result, frozen; this
+script documents how they were obtained and writes ``docs/baselines.md``.
+
+    python -m baselines.tune [--presets p pd ...] [--passes 3] [--out docs/baselines.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from baselines import preset_settings
+from exo_env import BowdenForceEnv, _core, param_specs
+
+B_HAT = 198.1
+SEEDS = (0, 1, 2)
+
+
+def _log(a: float, b: float, n: int) -> list[float]:
+    """`n` log-spaced values from `a` to `b`, rounded to three significant digits."""
+    return [float(f"{v:.3g}") for v in np.geomspace(a, b, n)]
+
+
+#: Candidate values of each tuned setting.
+GRIDS: dict[str, dict[str, list[float]]] = {
+    "p": {"kp": _log(0.02, 2.0, 25)},
+    "pd": {
+        "kp": _log(0.02, 2.0, 25),
+        "kd": [0.0, *_log(1e-4, 0.05, 19)],
+        "tau_d": [0.001, 0.002, 0.004, 0.008, 0.016],
+    },
+    "pid_pid": {
+        "kp": _log(0.02, 2.0, 17),
+        "ki": [0.0, *_log(0.05, 20.0, 12)],
+        "kd": [0.0, *_log(1e-4, 0.02, 9)],
+        "inner_kp": [0.0, *_log(0.05, 5.0, 11)],
+        "inner_ki": [0.0, *_log(1.0, 300.0, 11)],
+    },
+    "ffpd": {
+        "pole1": _log(0.5, 190.0, 25),
+        "pole_imag": [0.0, *_log(10.0, 600.0, 15)],
+        "tau_d": [0.001, 0.002, 0.004, 0.008, 0.016],
+    },
+}
+GRIDS["dob_ffpd"] = {
+    **GRIDS["ffpd"],
+    "tau_q": [0.001, 0.0015, 0.002, 0.003, 0.004, 0.005, 0.007, 0.01, 0.015, 0.02],
+    "q_order": [2.0, 3.0],
+}
+
+
+def _constrained(preset: str, settings: dict[str, float]) -> dict[str, float]:
+    """FFPD's pair of poles shares the real part left by the fixed sum b̂."""
+    if preset in ("ffpd", "dob_ffpd"):
+        half = (B_HAT - settings["pole1"]) / 2.0
+        settings = {**settings, "pole2": half, "pole3": half}
+    return settings
+
+
+def robustly_stable(settings: dict[str, float]) -> bool:
+    """Eq. (15) for the Q-filter against the nominal rig's actual loop (Eq. 27 with its 5 ms
+    transport delay): the DOB may only be as fast as the model error allows."""
+    delay = next(p["default"] for p in param_specs() if p["name"] == "loop_delay")
+    check = _core.robust_stability(
+        6 * 3915.0,
+        B_HAT,
+        23520.0,
+        delay=delay,
+        tau_q=settings["tau_q"],
+        q_order=int(settings["q_order"]),
+    )
+    return bool(check["stable"])
+
+
+def rmse(preset: str, settings: dict[str, float], env: BowdenForceEnv) -> float:
+    """Mean over the noise seeds of the force RMSE; infinite if the run is unusable or, for the
+    DOB, if the inner loop is not robustly stable by Eq. (15)."""
+    if "tau_q" in settings and not robustly_stable(settings):
+        return float("inf")
+    values = []
+    for seed in SEEDS:
+        try:
+            trace = env.rollout(preset, seed=seed, **settings)
+        except ValueError:
+            return float("inf")
+        if trace["terminated"]:
+            return float("inf")
+        error = np.asarray(trace["force"]) - np.asarray(trace["force_ref"])
+        values.append(float(np.sqrt(np.mean(error**2))))
+    return float(np.mean(values))
+
+
+def tune(
+    preset: str, passes: int = 3, report: Callable[[str], None] = print
+) -> tuple[dict[str, float], float]:
+    """Coordinate-wise grid search from the preset's current defaults."""
+    env = BowdenForceEnv(reference="knee")
+    grid = GRIDS[preset]
+    current = {k: preset_settings(preset)[k] for k in grid}
+    best = rmse(preset, _constrained(preset, current), env)
+    for sweep in range(passes):
+        improved = False
+        for key, values in grid.items():
+            for value in values:
+                trial = {**current, key: value}
+                score = rmse(preset, _constrained(preset, trial), env)
+                if score < best - 1e-9:
+                    best, current, improved = score, trial, True
+        report(f"  {preset} pass {sweep + 1}: RMSE {best:.3f} N with {current}")
+        if not improved:
+            break
+    return _constrained(preset, current), best
+
+
+def write_report(results: dict[str, tuple[dict[str, float], float]], path: Path) -> None:
+    lines = [
+        "# Classical baselines: presets and their tuning",
+        "",
+        "Each preset was tuned once on the nominal rig (default parameters, knee reference,",
+        "three gait cycles, sensor-noise seeds 0–2) by `python -m baselines.tune`, a",
+        "coordinate-wise grid search on the force RMSE, and then frozen in",
+        "`rust/exo_core/src/control/preset.rs`. FFPD's poles are `pole1` and the pair",
+        "`pole2 ± j·pole_imag`, whose real part is fixed by the sum b̂ = 198.1 (Eq. 26). The",
+        "DOB's Q-filter was held to the robust-stability condition of Eq. (15) against the rig's",
+        "actual loop (Eq. 27 with its 5 ms delay), which rules out τ_q below 3 ms.",
+        "",
+        "| preset | tuned settings | RMSE on the nominal knee (N) |",
+        "|---|---|---|",
+    ]
+    for name, (settings, score) in results.items():
+        text = ", ".join(f"`{k}` = {v:.6g}" for k, v in settings.items())
+        lines.append(f"| `{name}` | {text} | {score:.3f} |")
+    lines.append("")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--presets", nargs="+", default=list(GRIDS), choices=list(GRIDS))
+    parser.add_argument("--passes", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("docs/baselines.md"))
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    results = {}
+    for name in args.presets:
+        results[name] = tune(name, args.passes)
+    write_report(results, args.out)
+    print(f"wrote {args.out} in {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
