@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint bench bench-rust clean
+.PHONY: all build test test-rust test-python lint bench bench-rust reproduce tune clean
 
 all: build
 
@@ -46,6 +46,14 @@ lint: build
 # The main job. For now: the paper's friction experiment (section 4.2).
 bench: build
 	$(PY) -m benchmarks.friction
+
+# The paper's experiments in simulation: docs/reproduction.md and docs/figures/.
+reproduce: build
+	$(PY) -m baselines.reproduce --out docs
+
+# Tune the classical presets once on the nominal rig (docs/baselines.md).
+tune: build
+	$(PY) -m baselines.tune
 
 # Criterion benchmark of one control step.
 bench-rust:

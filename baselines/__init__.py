@@ -72,7 +72,7 @@ class ControllerPolicy:
         episode_start: np.ndarray | bool | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """Actions for one observation ``(dim,)`` or a batch ``(n, dim)``; returns ``(action, state)``.
+        """Actions for one observation ``(dim,)`` or a batch ``(n, dim)``: ``(action, state)``.
 
         ``episode_start`` (a bool or one per environment) resets the matching controllers. A
         change of batch size resets all of them.

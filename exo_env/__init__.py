@@ -14,7 +14,13 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from exo_env._core import RATED_SPEED, CoreEnv, param_specs, training_ranges
+from exo_env._core import (
+    RATED_SPEED,
+    CoreEnv,
+    identify_velocity_loop,
+    param_specs,
+    training_ranges,
+)
 from exo_env._core import __version__ as __version__
 from exo_env.envs import BowdenForceEnv
 from exo_env.references import read_profile_csv
@@ -23,6 +29,7 @@ __all__ = [
     "RATED_SPEED",
     "BowdenForceEnv",
     "CoreEnv",
+    "identify_velocity_loop",
     "param_specs",
     "read_profile_csv",
     "training_ranges",

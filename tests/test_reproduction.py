@@ -1,0 +1,38 @@
+"""docs/reproduction.md is what `make reproduce` writes, and its metrics are well defined."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines import reproduce
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_committed_report_matches_a_rerun():
+    runs = reproduce.run_all()
+    committed = (DOCS / "reproduction.md").read_text()
+    figures = {}
+    lines = committed.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("### "):
+            figures[line[4:]] = lines[i + 2].split("(")[-1].rstrip(")")
+    assert figures, "the report lists its figures"
+    assert reproduce.report(runs, figures) == committed
+    for file in figures.values():
+        assert (DOCS / file).is_file(), file
+
+
+def test_phase_lag_of_a_delayed_sine():
+    t = np.arange(0.0, 1.0, 1e-3)
+    command = np.sin(2 * np.pi * 2.5 * t)
+    response = np.sin(2 * np.pi * 2.5 * (t - 0.03))
+    assert reproduce.phase_lag(t, command, response, (0.2, 0.6)) == pytest.approx(0.03, abs=1e-9)
+
+
+def test_friction_loss_at_the_peak():
+    trace = {"tension_motor": np.array([1.0, 10.0, 4.0]), "force": np.array([1.0, 6.0, 4.0])}
+    assert reproduce.friction_loss(trace)["loss_at_peak"] == pytest.approx(0.4)
