@@ -4,27 +4,13 @@ use exo_core::control::dob::{Dob, DobSettings, WithDob};
 use exo_core::control::ffpd::{place_poles, Ffpd, FfpdGains};
 use exo_core::control::filters::Iir;
 use exo_core::control::{Controller, Measurement, NominalModel, OpenLoop};
-use exo_core::env::{EnvConfig, ForceEnv, ReferenceSpec};
+use exo_core::env::{EnvConfig, ReferenceSpec};
 use exo_core::params::PlantParams;
 use exo_core::plant::Plant;
 use exo_core::reference::Reference;
 use exo_core::rollout::run_episode;
 use nalgebra::Complex;
 use std::f64::consts::TAU;
-
-/// The plant reduced to what FFPD is designed on: no friction, no delays, ideal sensor.
-fn ideal_params() -> PlantParams {
-    PlantParams {
-        mu_theta: 0.0,
-        loop_delay: 0.0,
-        force_noise: 0.0,
-        force_delay: 0.0,
-        force_cutoff: 1.0e5,
-        force_resolution: 0.0,
-        encoder_bits: 24.0,
-        ..PlantParams::default()
-    }
-}
 
 /// Slowest decay rate of `e(t)`, by a straight-line fit of ln|e| over [t0, t1].
 fn decay_rate(t: &[f64], e: &[f64], t0: f64, t1: f64) -> f64 {
@@ -248,5 +234,4 @@ fn presets_track_the_nominal_knee_in_the_papers_order() {
     let (pd, ffpd, dob_ffpd) = (rmse("pd"), rmse("ffpd"), rmse("dob_ffpd"));
     println!("RMSE: PD {pd:.2} N, FFPD {ffpd:.2} N, DOB+FFPD {dob_ffpd:.2} N");
     assert!(dob_ffpd < ffpd && ffpd < pd);
-    let _ = ForceEnv::new(config).unwrap();
 }
