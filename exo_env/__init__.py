@@ -24,10 +24,12 @@ from exo_env._core import (
 from exo_env._core import __version__ as __version__
 from exo_env.envs import BowdenForceEnv
 from exo_env.references import read_profile_csv
+from exo_env.vector import BowdenForceVectorEnv
 
 __all__ = [
     "RATED_SPEED",
     "BowdenForceEnv",
+    "BowdenForceVectorEnv",
     "CoreEnv",
     "identify_velocity_loop",
     "param_specs",
@@ -39,5 +41,6 @@ if "exo_env/BowdenForce-v0" not in registry:
     register(
         id="exo_env/BowdenForce-v0",
         entry_point="exo_env.envs:BowdenForceEnv",
+        vector_entry_point="exo_env.vector:make_vector_env",
         disable_env_checker=False,
     )

@@ -1,6 +1,7 @@
 //! Criterion benchmark of one control step (1 ms of simulated time at 10 physics substeps).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use exo_core::batch::{BatchEnv, StepBuffers};
 use exo_core::env::{EnvConfig, ForceEnv};
 use exo_core::randomize::Randomization;
 use std::hint::black_box;
@@ -34,5 +35,57 @@ fn bench_step(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_step);
+/// A batch of 1024 randomised environments with autoreset (default episodes, so resets and
+/// pre-tensioning are included), on one thread and on all, in control steps per second.
+/// `BENCH_EPISODE=3600` sets hour-long episodes to time stepping alone.
+fn bench_batch(c: &mut Criterion) {
+    let n = 1024;
+    let mut group = c.benchmark_group("batch_1024");
+    group.throughput(Throughput::Elements(n as u64));
+    let all = std::thread::available_parallelism().map_or(1, |p| p.get());
+    for threads in [1, all] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let config = EnvConfig {
+            randomization: Randomization::training(),
+            episode_seconds: std::env::var("BENCH_EPISODE")
+                .ok()
+                .and_then(|v| v.parse().ok()),
+            ..EnvConfig::default()
+        };
+        let mut batch = BatchEnv::new(config, n).unwrap();
+        let dim = batch.observation_dim();
+        let mut obs = vec![0.0f32; n * dim];
+        let mut last = vec![0.0f32; n * dim];
+        let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+        pool.install(|| batch.reset(Some(0), &mut obs)).unwrap();
+        let mut k = 0u64;
+        group.bench_function(format!("threads_{threads}"), |b| {
+            b.iter(|| {
+                k += 1;
+                let a = 0.3 * ((k as f32) * 0.004).sin();
+                let actions = vec![a; n];
+                pool.install(|| {
+                    batch.step(
+                        &actions,
+                        StepBuffers {
+                            obs: &mut obs,
+                            rewards: &mut rew,
+                            terminated: &mut term,
+                            truncated: &mut trunc,
+                            final_obs: &mut last,
+                        },
+                    )
+                })
+                .unwrap();
+                black_box(&obs);
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_step, bench_batch);
 criterion_main!(benches);

@@ -326,7 +326,17 @@ pub struct ForceEnv {
     last_action: f64,
     info: StepInfo,
     reference_now: crate::reference::Derivatives,
+    progress: Progress,
     needs_reset: bool,
+}
+
+/// State of a step in progress (see [`ForceEnv::begin_step`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Progress {
+    action: f64,
+    tracking: f64,
+    periods: u32,
+    terminated: bool,
 }
 
 impl ForceEnv {
@@ -355,6 +365,7 @@ impl ForceEnv {
             last_action: 0.0,
             info: StepInfo::default(),
             reference_now: [0.0; 4],
+            progress: Progress::default(),
             needs_reset: true,
         })
     }
@@ -452,6 +463,22 @@ impl ForceEnv {
 
     /// Applies `action` (fraction of the rated speed, in [−1, 1]) and writes the observation.
     pub fn step(&mut self, action: f64, obs: &mut [f32]) -> Result<StepOutcome> {
+        self.begin_step(action, obs)?;
+        while self.period_pending() {
+            let u = self.begin_period();
+            for _ in 0..self.config.physics_substeps {
+                self.plant.step(u);
+            }
+            self.end_period();
+        }
+        Ok(self.finish_step(obs))
+    }
+
+    /// First phase of [`ForceEnv::step`]: checks and stores the action.
+    ///
+    /// The phases let a batch run the physics of several environments in lockstep, which
+    /// overlaps their independent dependency chains; they compute exactly what `step` does.
+    pub(crate) fn begin_step(&mut self, action: f64, obs: &[f32]) -> Result<()> {
         if self.needs_reset {
             return Err(Error::State(
                 "the episode has ended (or never started): call reset() before step()".into(),
@@ -459,23 +486,62 @@ impl ForceEnv {
         }
         self.check_obs(obs)?;
         check_range("action", action, -1.0, 1.0)?;
-        let u = action * RATED_SPEED;
-        let repeat = self.config.action_repeat;
-        let mut tracking = 0.0;
-        let mut terminated = false;
-        let mut periods = 0;
-        for _ in 0..repeat {
-            periods += 1;
-            self.control_period(u, self.time);
-            self.time += self.config.control_dt;
-            self.refresh_reference();
-            let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
-            tracking -= self.config.error_weight * e * e;
-            if self.info.force > self.config.safety_force {
-                terminated = true;
-                break;
-            }
+        self.progress = Progress {
+            action,
+            tracking: 0.0,
+            periods: 0,
+            terminated: false,
+        };
+        Ok(())
+    }
+
+    /// Whether the current step has control periods left.
+    #[inline]
+    pub(crate) fn period_pending(&self) -> bool {
+        !self.progress.terminated && self.progress.periods < self.config.action_repeat
+    }
+
+    /// Starts a control period; returns the command to hold over its physics steps.
+    #[inline]
+    pub(crate) fn begin_period(&mut self) -> f64 {
+        self.set_bend(self.time);
+        self.latency.push(self.progress.action * RATED_SPEED)
+    }
+
+    /// One physics step of the plant (for lockstep batches).
+    #[inline]
+    pub(crate) fn physics_step(&mut self, u: f64) {
+        self.plant.step(u);
+    }
+
+    /// Physics substeps per control period.
+    #[inline]
+    pub(crate) fn substeps(&self) -> u32 {
+        self.config.physics_substeps
+    }
+
+    /// Ends a control period: sensors, time, reward, safety.
+    #[inline]
+    pub(crate) fn end_period(&mut self) {
+        self.sample_sensors(self.latency_last());
+        self.progress.periods += 1;
+        self.time += self.config.control_dt;
+        self.refresh_reference();
+        let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
+        self.progress.tracking -= self.config.error_weight * e * e;
+        if self.info.force > self.config.safety_force {
+            self.progress.terminated = true;
         }
+    }
+
+    /// Last phase of [`ForceEnv::step`]: rewards, episode end, observation.
+    pub(crate) fn finish_step(&mut self, obs: &mut [f32]) -> StepOutcome {
+        let Progress {
+            action,
+            tracking,
+            periods,
+            terminated,
+        } = self.progress;
         let tracking = tracking / periods as f64;
         let da = action - self.last_action;
         let rate = -self.config.rate_weight * da * da;
@@ -492,11 +558,11 @@ impl ForceEnv {
         self.info.reward_rate = rate;
         self.info.reward_safety = safety;
         self.write_obs(obs);
-        Ok(StepOutcome {
+        StepOutcome {
             reward: tracking + rate + safety,
             terminated,
             truncated,
-        })
+        }
     }
 
     fn check_obs(&self, obs: &[f32]) -> Result<()> {
@@ -512,6 +578,17 @@ impl ForceEnv {
 
     /// One control period under output-shaft command `u`; `t` is the time at its start.
     fn control_period(&mut self, u: f64, t: f64) {
+        self.set_bend(t);
+        let applied = self.latency.push(u);
+        for _ in 0..self.config.physics_substeps {
+            self.plant.step(applied);
+        }
+        self.sample_sensors(applied);
+    }
+
+    /// The friction factor of the sheath's bend at time `t`.
+    #[inline]
+    fn set_bend(&mut self, t: f64) {
         let p = &self.params;
         let mu = if p.bend_amplitude > 0.0 {
             let phase = std::f64::consts::TAU * t / self.period + p.bend_phase;
@@ -520,12 +597,19 @@ impl ForceEnv {
             p.mu_theta
         };
         self.plant.set_mu_theta(mu);
-        let applied = self.latency.push(u);
-        for _ in 0..self.config.physics_substeps {
-            self.plant.step(applied);
-        }
+        self.info.mu_theta = mu;
+    }
+
+    /// The command the latency line released last (the one applied in this period).
+    #[inline]
+    fn latency_last(&self) -> f64 {
+        self.plant.command()
+    }
+
+    /// Reads the sensors at the end of a control period in which `applied` was held.
+    #[inline]
+    fn sample_sensors(&mut self, applied: f64) {
         let info = &mut self.info;
-        info.mu_theta = mu;
         info.command = applied;
         info.force = self.plant.cable.tension_distal;
         info.tension_motor = self.plant.cable.tension_motor;

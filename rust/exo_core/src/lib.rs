@@ -16,6 +16,7 @@
 //! assert!(env.info().force >= 0.0);
 //! ```
 
+pub mod batch;
 pub mod cable;
 pub mod control;
 pub mod delay;

@@ -29,6 +29,7 @@ pub struct Plant {
     work_error: f64,
     work_throughput: f64,
     delayed_command: f64,
+    command: f64,
 }
 
 impl Plant {
@@ -51,6 +52,7 @@ impl Plant {
             work_error: 0.0,
             work_throughput: 0.0,
             delayed_command: 0.0,
+            command: 0.0,
         };
         plant.reset(params, dt)?;
         Ok(plant)
@@ -74,6 +76,7 @@ impl Plant {
         self.work_error = 0.0;
         self.work_throughput = 0.0;
         self.delayed_command = 0.0;
+        self.command = 0.0;
         Ok(())
     }
 
@@ -152,9 +155,15 @@ impl Plant {
         self.delayed_command
     }
 
+    /// The command last given to [`Plant::step`], before the loop delay (rad/s, output).
+    pub fn command(&self) -> f64 {
+        self.command
+    }
+
     /// Advances one physics step under the output-shaft speed command `u` (rad/s).
     #[inline]
     pub fn step(&mut self, u: f64) {
+        self.command = u;
         let u = self.command_delay.push(u);
         self.delayed_command = u;
         let x_before = self.cable_position();

@@ -17,9 +17,10 @@ use pyo3::types::PyDict;
 
 use convert::{number, settings_list, to_py, EnvKwargs};
 
+mod batch;
 mod controllers;
 
-fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in p.to_pairs() {
         d.set_item(name, value)?;
@@ -46,9 +47,15 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
 
 /// The force-tracking environment of the Bowden-cable rig (the core of `BowdenForce-v0`).
 #[pyclass(module = "exo_env._core", name = "CoreEnv")]
-struct CoreEnv {
+pub(crate) struct CoreEnv {
     env: ForceEnv,
     obs: Vec<f32>,
+}
+
+impl CoreEnv {
+    pub(crate) fn config(&self) -> &EnvConfig {
+        self.env.config()
+    }
 }
 
 #[pymethods]
@@ -327,6 +334,7 @@ fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
     controllers::register(m)?;
+    m.add_class::<batch::BatchCore>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(training_ranges, m)?)?;
     m.add_function(wrap_pyfunction!(defaults, m)?)?;

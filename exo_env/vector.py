@@ -1,0 +1,179 @@
+"""Batched environments stepped in Rust, for Gymnasium's vector API and stable-baselines3.
+
+Both step every environment in one call into the core with the GIL released, reading the
+actions from and writing into preallocated numpy arrays, with same-step autoreset inside Rust:
+an environment that ends is reset at once and its final observation handed back separately.
+Seed scheme: seeding the batch with ``s`` seeds environment ``i`` with ``s + i``, so
+environment ``i`` is bit-identical to a single ``BowdenForceEnv`` reset with ``s + i``.
+
+    envs = gymnasium.make_vec("exo_env/BowdenForce-v0", num_envs=1024,
+                              vectorization_mode="vector_entry_point", randomize=True)
+    venv = exo_env.sb3.RustVecEnv("exo_env/BowdenForce-v0", num_envs=1024, seed=0)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from exo_env import _core
+from exo_env.envs import BowdenForceEnv
+
+#: Per-environment quantities reported in the Gymnasium vector env's ``infos``.
+INFO_KEYS = ("time", "force", "force_measured", "force_ref", "tension_motor", "speed", "command")
+
+ENV_CLASSES: dict[str, type[BowdenForceEnv]] = {"exo_env/BowdenForce-v0": BowdenForceEnv}
+
+
+class RustBatch:
+    """The core batch and its preallocated buffers (shared by both vector front ends)."""
+
+    def __init__(self, num_envs: int, template: BowdenForceEnv) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be an integer, got {num_envs!r}")
+        self.template = template
+        self.core = _core.BatchCore(int(num_envs), template._core)
+        self.num_envs = int(num_envs)
+        dim = template.observation_space.shape[0]
+        self.obs = np.zeros((self.num_envs, dim), dtype=np.float32)
+        self.final_obs = np.zeros_like(self.obs)
+        self.rewards = np.zeros(self.num_envs, dtype=np.float64)
+        self.terminated = np.zeros(self.num_envs, dtype=bool)
+        self.truncated = np.zeros(self.num_envs, dtype=bool)
+        self.actions = np.zeros(self.num_envs, dtype=np.float32)
+
+    def reset(
+        self,
+        seeds: Sequence[int | None] | None = None,
+        params: dict[str, float] | None = None,
+    ) -> None:
+        """Resets every environment; ``seeds[i]`` for environment ``i`` (``None``: continue)."""
+        if params is None and seeds is not None and _consecutive(seeds):
+            self.core.reset(self.obs, seed=int(seeds[0]))  # type: ignore[arg-type]
+            return
+        if params is None and seeds is None:
+            self.core.reset(self.obs)
+            return
+        for i in range(self.num_envs):
+            seed = None if seeds is None else seeds[i]
+            self.core.reset_one(i, self.obs[i], seed=None if seed is None else int(seed), params=params)
+
+    def step(self, actions: Any) -> None:
+        a = np.asarray(actions)
+        if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}"
+            )
+        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+            raise ValueError(f"actions must be a real number array, got dtype {a.dtype}")
+        np.copyto(self.actions, a.reshape(self.num_envs), casting="unsafe")
+        self.core.step(
+            self.actions, self.obs, self.rewards, self.terminated, self.truncated, self.final_obs
+        )
+
+    def params(self, index: int) -> dict[str, float]:
+        return dict(self.core.params(index))
+
+
+def _consecutive(seeds: Sequence[int | None]) -> bool:
+    if any(s is None for s in seeds):
+        return False
+    first = int(seeds[0])  # type: ignore[arg-type]
+    return all(int(s) == first + i for i, s in enumerate(seeds))  # type: ignore[arg-type]
+
+
+def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None] | None:
+    if seed is None:
+        return None
+    if isinstance(seed, (int, np.integer)):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
+    return seeds
+
+
+class BowdenForceVectorEnv(VectorEnv):
+    """``num_envs`` BowdenForce environments stepped in Rust (Gymnasium vector API).
+
+    Autoreset is same-step (``metadata["autoreset_mode"]``): when environment ``i`` ends, the
+    returned observation is the first of its next episode, ``infos["final_obs"][i]`` holds the
+    last one (``infos["_final_obs"]`` marks which). ``infos`` also carries per-environment
+    arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension, speed, command).
+    Keywords are those of :class:`exo_env.BowdenForceEnv`.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, env_id: str = "exo_env/BowdenForce-v0", **kwargs: Any):
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("render_mode is not supported by the batched environment")
+        kwargs.pop("render_mode", None)
+        template = ENV_CLASSES[env_id](**kwargs)
+        self._batch = RustBatch(num_envs, template)
+        self.num_envs = self._batch.num_envs
+        self.single_observation_space = template.observation_space
+        self.single_action_space = template.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_names = template.observation_names
+        self.dt = template.dt
+        self.render_mode = None
+        self._info_buffers = {k: np.zeros(self.num_envs) for k in INFO_KEYS}
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self.spec = None
+
+    def _infos(self) -> dict[str, Any]:
+        self._batch.core.infos(self._info_buffers)
+        infos: dict[str, Any] = {}
+        for key, values in self._info_buffers.items():
+            infos[key] = values.copy()
+            infos[f"_{key}"] = self._all
+        return infos
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=None)
+        params = None
+        if options is not None:
+            extra = set(options) - {"params"}
+            if extra:
+                raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
+            params = options.get("params")
+        self._batch.reset(_seeds(seed, self.num_envs), params)
+        return self._batch.obs.copy(), self._infos()
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        b = self._batch
+        b.step(actions)
+        infos = self._infos()
+        done = b.terminated | b.truncated
+        if done.any():
+            final = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final[i] = b.final_obs[i].copy()
+            infos["final_obs"] = final
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = {}
+            infos["_final_info"] = done.copy()
+        return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), infos
+
+    def params(self, index: int) -> dict[str, float]:
+        """Physical parameters of environment ``index``'s current episode."""
+        return self._batch.params(index)
+
+
+def make_vector_env(num_envs: int = 1, **kwargs: Any) -> BowdenForceVectorEnv:
+    """The ``vector_entry_point`` of ``exo_env/BowdenForce-v0``."""
+    return BowdenForceVectorEnv(num_envs=num_envs, **kwargs)
+

@@ -1,0 +1,385 @@
+//! N environments stepped in one call, in parallel over environments above a size threshold.
+//!
+//! Each environment has its own parameters, randomisation and generator. Seed scheme: resetting
+//! the batch with seed `s` resets environment `i` with seed `s + i` (wrapping), so environment
+//! `i` of a batch is bit-identical to a single [`ForceEnv`] reset with `s + i`. Environments are
+//! independent, so the results do not depend on the number of threads.
+//!
+//! Autoreset is same-step (SB3's convention, and Gymnasium's `AutoresetMode.SAME_STEP`): an
+//! environment that terminates or truncates writes its final observation into `final_obs`, is
+//! reset at once (drawing its next episode from its own master generator), and returns the first
+//! observation of the new episode in `obs`.
+
+use rayon::prelude::*;
+
+use crate::env::{EnvConfig, ForceEnv, StepInfo};
+use crate::error::{Error, Result};
+
+/// Batches smaller than this are stepped on the calling thread.
+pub const PARALLEL_THRESHOLD: usize = 64;
+
+/// Output buffers of [`BatchEnv::step`], one row or entry per environment.
+pub struct StepBuffers<'a> {
+    pub obs: &'a mut [f32],
+    pub rewards: &'a mut [f64],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    /// Final observation of each environment that ended this step (other rows untouched).
+    pub final_obs: &'a mut [f32],
+}
+
+/// A batch of environments sharing one configuration.
+#[derive(Debug, Clone)]
+pub struct BatchEnv {
+    envs: Vec<ForceEnv>,
+    dim: usize,
+}
+
+impl BatchEnv {
+    /// `n` environments of `config` (call [`BatchEnv::reset`] before stepping).
+    pub fn new(config: EnvConfig, n: usize) -> Result<Self> {
+        if n == 0 || n > 10_000_000 {
+            return Err(Error::OutOfRange {
+                name: "num_envs".into(),
+                value: n as f64,
+                min: 1.0,
+                max: 1e7,
+            });
+        }
+        let dim = config.observation_dim();
+        let first = ForceEnv::new(config)?;
+        Ok(Self {
+            envs: vec![first; n],
+            dim,
+        })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Whether the batch is empty (never: construction needs at least one).
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// Observation length.
+    pub fn observation_dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Environment `i`.
+    pub fn env(&self, i: usize) -> &ForceEnv {
+        &self.envs[i]
+    }
+
+    /// The latest report of every environment.
+    pub fn infos(&self) -> impl Iterator<Item = &StepInfo> {
+        self.envs.iter().map(|e| e.info())
+    }
+
+    fn check(&self, name: &str, len: usize, expected: usize) -> Result<()> {
+        if len != expected {
+            return Err(Error::invalid(
+                name,
+                format!("needs length {expected}, got {len}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Resets every environment; with `seed`, environment `i` gets `seed + i`.
+    pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
+        self.check("observation buffer", obs.len(), self.envs.len() * self.dim)?;
+        let dim = self.dim;
+        let run = |(i, (env, row)): (usize, (&mut ForceEnv, &mut [f32]))| {
+            env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)
+        };
+        if self.envs.len() >= PARALLEL_THRESHOLD {
+            self.envs
+                .par_iter_mut()
+                .zip(obs.par_chunks_mut(dim))
+                .enumerate()
+                .try_for_each(run)
+        } else {
+            self.envs
+                .iter_mut()
+                .zip(obs.chunks_mut(dim))
+                .enumerate()
+                .try_for_each(run)
+        }
+    }
+
+    /// Resets environment `i` (with its own `seed`, and parameters fixed by `overrides`).
+    pub fn reset_one(
+        &mut self,
+        i: usize,
+        seed: Option<u64>,
+        overrides: &[(usize, f64)],
+        obs_row: &mut [f32],
+    ) -> Result<()> {
+        if i >= self.envs.len() {
+            return Err(Error::OutOfRange {
+                name: "index".into(),
+                value: i as f64,
+                min: 0.0,
+                max: (self.envs.len() - 1) as f64,
+            });
+        }
+        self.envs[i].reset(seed, overrides, obs_row)
+    }
+
+    /// Steps every environment with its action (fraction of the rated speed, in [−1, 1]).
+    ///
+    /// Every action is checked before any environment moves: a NaN, infinite or out-of-range
+    /// action is an error naming its index, and the batch is left unchanged.
+    pub fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) -> Result<()> {
+        let n = self.envs.len();
+        self.check("actions", actions.len(), n)?;
+        self.check("observation buffer", out.obs.len(), n * self.dim)?;
+        self.check(
+            "final observation buffer",
+            out.final_obs.len(),
+            n * self.dim,
+        )?;
+        self.check("reward buffer", out.rewards.len(), n)?;
+        self.check("terminated buffer", out.terminated.len(), n)?;
+        self.check("truncated buffer", out.truncated.len(), n)?;
+        for (i, &a) in actions.iter().enumerate() {
+            if !a.is_finite() || !(-1.0..=1.0).contains(&a) {
+                let name = format!("actions[{i}]");
+                return Err(if a.is_finite() {
+                    Error::OutOfRange {
+                        name,
+                        value: a as f64,
+                        min: -1.0,
+                        max: 1.0,
+                    }
+                } else {
+                    Error::NotFinite {
+                        name,
+                        value: a as f64,
+                    }
+                });
+            }
+        }
+        let dim = self.dim;
+        let g = GROUP;
+        #[allow(clippy::type_complexity)]
+        let run = |(((((envs, acts), rows), rewards), terms), (truncs, lasts)): (
+            (
+                (((&mut [ForceEnv], &[f32]), &mut [f32]), &mut [f64]),
+                &mut [bool],
+            ),
+            (&mut [bool], &mut [f32]),
+        )| { step_group(envs, acts, rows, rewards, terms, truncs, lasts, dim) };
+        if n >= PARALLEL_THRESHOLD {
+            self.envs
+                .par_chunks_mut(g)
+                .zip(actions.par_chunks(g))
+                .zip(out.obs.par_chunks_mut(g * dim))
+                .zip(out.rewards.par_chunks_mut(g))
+                .zip(out.terminated.par_chunks_mut(g))
+                .zip(
+                    out.truncated
+                        .par_chunks_mut(g)
+                        .zip(out.final_obs.par_chunks_mut(g * dim)),
+                )
+                .try_for_each(run)
+        } else {
+            self.envs
+                .chunks_mut(g)
+                .zip(actions.chunks(g))
+                .zip(out.obs.chunks_mut(g * dim))
+                .zip(out.rewards.chunks_mut(g))
+                .zip(out.terminated.chunks_mut(g))
+                .zip(
+                    out.truncated
+                        .chunks_mut(g)
+                        .zip(out.final_obs.chunks_mut(g * dim)),
+                )
+                .try_for_each(run)
+        }
+    }
+}
+
+/// Environments stepped together: their physics runs in lockstep, one physics step of each in
+/// turn, so that the processor overlaps their independent dependency chains.
+pub const GROUP: usize = 8;
+
+#[allow(clippy::too_many_arguments)]
+fn step_group(
+    envs: &mut [ForceEnv],
+    actions: &[f32],
+    obs: &mut [f32],
+    rewards: &mut [f64],
+    terminated: &mut [bool],
+    truncated: &mut [bool],
+    final_obs: &mut [f32],
+    dim: usize,
+) -> Result<()> {
+    for ((env, &a), row) in envs.iter_mut().zip(actions).zip(obs.chunks(dim)) {
+        env.begin_step(a as f64, row)?;
+    }
+    let substeps = envs[0].substeps();
+    let mut commands = [0.0f64; GROUP];
+    let mut active = [false; GROUP];
+    loop {
+        let mut any = false;
+        for (k, env) in envs.iter_mut().enumerate() {
+            active[k] = env.period_pending();
+            if active[k] {
+                commands[k] = env.begin_period();
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+        for _ in 0..substeps {
+            for (k, env) in envs.iter_mut().enumerate() {
+                if active[k] {
+                    env.physics_step(commands[k]);
+                }
+            }
+        }
+        for (k, env) in envs.iter_mut().enumerate() {
+            if active[k] {
+                env.end_period();
+            }
+        }
+    }
+    for (k, env) in envs.iter_mut().enumerate() {
+        let row = &mut obs[k * dim..(k + 1) * dim];
+        let r = env.finish_step(row);
+        rewards[k] = r.reward;
+        terminated[k] = r.terminated;
+        truncated[k] = r.truncated;
+        if r.terminated || r.truncated {
+            final_obs[k * dim..(k + 1) * dim].copy_from_slice(row);
+            env.reset(None, &[], row)?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::randomize::Randomization;
+
+    fn config() -> EnvConfig {
+        EnvConfig {
+            randomization: Randomization::training(),
+            episode_seconds: Some(0.05),
+            ..EnvConfig::default()
+        }
+    }
+
+    fn run(n: usize, threads: usize) -> Vec<f32> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut batch = BatchEnv::new(config(), n).unwrap();
+            let dim = batch.observation_dim();
+            let mut obs = vec![0.0; n * dim];
+            let mut last = vec![0.0; n * dim];
+            let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+            batch.reset(Some(9), &mut obs).unwrap();
+            let mut record = obs.clone();
+            for k in 0..120 {
+                let actions: Vec<f32> =
+                    (0..n).map(|i| 0.3 * ((k + i) as f32 * 0.1).sin()).collect();
+                batch
+                    .step(
+                        &actions,
+                        StepBuffers {
+                            obs: &mut obs,
+                            rewards: &mut rew,
+                            terminated: &mut term,
+                            truncated: &mut trunc,
+                            final_obs: &mut last,
+                        },
+                    )
+                    .unwrap();
+                record.extend_from_slice(&obs);
+                record.extend(rew.iter().map(|&r| r as f32));
+            }
+            record
+        })
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        assert_eq!(run(200, 1), run(200, 2));
+    }
+
+    #[test]
+    fn env_i_matches_a_single_env_seeded_with_seed_plus_i() {
+        let n = 5;
+        let mut batch = BatchEnv::new(config(), n).unwrap();
+        let dim = batch.observation_dim();
+        let mut obs = vec![0.0; n * dim];
+        let mut last = vec![0.0; n * dim];
+        let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+        batch.reset(Some(100), &mut obs).unwrap();
+        let mut single = ForceEnv::new(config()).unwrap();
+        let mut sobs = vec![0.0; dim];
+        single.reset(Some(103), &[], &mut sobs).unwrap();
+        assert_eq!(&obs[3 * dim..4 * dim], &sobs[..]);
+        for k in 0..200 {
+            let actions: Vec<f32> = (0..n)
+                .map(|i| 0.2 * ((k * (i + 1)) as f32 * 0.05).cos())
+                .collect();
+            batch
+                .step(
+                    &actions,
+                    StepBuffers {
+                        obs: &mut obs,
+                        rewards: &mut rew,
+                        terminated: &mut term,
+                        truncated: &mut trunc,
+                        final_obs: &mut last,
+                    },
+                )
+                .unwrap();
+            let r = single.step(actions[3] as f64, &mut sobs).unwrap();
+            assert_eq!(rew[3], r.reward);
+            assert_eq!((term[3], trunc[3]), (r.terminated, r.truncated));
+            if r.terminated || r.truncated {
+                assert_eq!(&last[3 * dim..4 * dim], &sobs[..]);
+                single.reset(None, &[], &mut sobs).unwrap();
+            }
+            assert_eq!(&obs[3 * dim..4 * dim], &sobs[..], "step {k}");
+        }
+    }
+
+    #[test]
+    fn a_bad_action_is_named_and_moves_nothing() {
+        let mut batch = BatchEnv::new(config(), 3).unwrap();
+        let dim = batch.observation_dim();
+        let mut obs = vec![0.0; 3 * dim];
+        batch.reset(Some(1), &mut obs).unwrap();
+        let before = obs.clone();
+        let mut last = vec![0.0; 3 * dim];
+        let (mut rew, mut term, mut trunc) = (vec![0.0; 3], vec![false; 3], vec![false; 3]);
+        let err = batch
+            .step(
+                &[0.0, f32::NAN, 0.0],
+                StepBuffers {
+                    obs: &mut obs,
+                    rewards: &mut rew,
+                    terminated: &mut term,
+                    truncated: &mut trunc,
+                    final_obs: &mut last,
+                },
+            )
+            .unwrap_err();
+        assert!(err.to_string().contains("actions[1]"));
+        assert_eq!(obs, before);
+        assert_eq!(batch.env(0).steps(), 0);
+    }
+}

@@ -1,0 +1,154 @@
+//! Bindings of the batched environment: one call steps every environment with the GIL
+//! released, reading actions from and writing results into preallocated numpy arrays.
+
+use exo_core::batch::{BatchEnv, StepBuffers};
+use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{param_overrides, to_py};
+use crate::{params_dict, CoreEnv};
+
+/// N environments of one configuration (that of a template `CoreEnv`), stepped in Rust.
+#[pyclass(module = "exo_env._core", name = "BatchCore")]
+pub struct BatchCore {
+    batch: BatchEnv,
+}
+
+fn slice_mut<'a, T: numpy::Element>(
+    array: &'a mut PyReadwriteArray1<'_, T>,
+    name: &str,
+) -> PyResult<&'a mut [T]> {
+    array
+        .as_slice_mut()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous array")))
+}
+
+fn slice2_mut<'a>(
+    array: &'a mut PyReadwriteArray2<'_, f32>,
+    name: &str,
+) -> PyResult<&'a mut [f32]> {
+    array
+        .as_slice_mut()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous array")))
+}
+
+#[pymethods]
+impl BatchCore {
+    /// `num_envs` copies of `template`'s configuration.
+    #[new]
+    fn new(num_envs: usize, template: PyRef<'_, CoreEnv>) -> PyResult<Self> {
+        Ok(Self {
+            batch: BatchEnv::new(template.config().clone(), num_envs).map_err(to_py)?,
+        })
+    }
+
+    /// Resets all; with `seed`, environment `i` is seeded `seed + i`.
+    #[pyo3(signature = (obs, seed = None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        mut obs: PyReadwriteArray2<'_, f32>,
+        seed: Option<u64>,
+    ) -> PyResult<()> {
+        let obs = slice2_mut(&mut obs, "obs")?;
+        let batch = &mut self.batch;
+        py.detach(|| batch.reset(seed, obs)).map_err(to_py)
+    }
+
+    /// Resets environment `index` (own `seed`, `params` fixed for the episode) into `obs_row`.
+    #[pyo3(signature = (index, obs_row, seed = None, params = None))]
+    fn reset_one(
+        &mut self,
+        index: usize,
+        mut obs_row: PyReadwriteArray1<'_, f32>,
+        seed: Option<u64>,
+        params: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let overrides = match params.filter(|p| !p.is_none()) {
+            Some(p) => param_overrides(p, "options['params']")?,
+            None => Vec::new(),
+        };
+        let row = slice_mut(&mut obs_row, "obs_row")?;
+        self.batch
+            .reset_one(index, seed, &overrides, row)
+            .map_err(to_py)
+    }
+
+    /// Steps every environment (same-step autoreset), writing into the given arrays.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray1<'_, f32>,
+        mut obs: PyReadwriteArray2<'_, f32>,
+        mut rewards: PyReadwriteArray1<'_, f64>,
+        mut terminated: PyReadwriteArray1<'_, bool>,
+        mut truncated: PyReadwriteArray1<'_, bool>,
+        mut final_obs: PyReadwriteArray2<'_, f32>,
+    ) -> PyResult<()> {
+        let actions = actions
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("actions must be a contiguous array"))?;
+        let out = StepBuffers {
+            obs: slice2_mut(&mut obs, "obs")?,
+            rewards: slice_mut(&mut rewards, "rewards")?,
+            terminated: slice_mut(&mut terminated, "terminated")?,
+            truncated: slice_mut(&mut truncated, "truncated")?,
+            final_obs: slice2_mut(&mut final_obs, "final_obs")?,
+        };
+        let batch = &mut self.batch;
+        py.detach(|| batch.step(actions, out)).map_err(to_py)
+    }
+
+    /// Fills arrays of per-environment quantities of the last step: any of `force`,
+    /// `force_measured`, `force_ref`, `tension_motor`, `speed`, `command`, `time`.
+    fn infos(&self, out: &Bound<'_, PyDict>) -> PyResult<()> {
+        for (key, array) in out.iter() {
+            let key: String = key.extract()?;
+            let mut array: PyReadwriteArray1<'_, f64> = array.extract()?;
+            let slice = slice_mut(&mut array, &key)?;
+            if slice.len() != self.batch.len() {
+                return Err(PyValueError::new_err(format!(
+                    "infos['{key}'] needs length {}, got {}",
+                    self.batch.len(),
+                    slice.len()
+                )));
+            }
+            let get: fn(&exo_core::StepInfo) -> f64 = match key.as_str() {
+                "force" => |i| i.force,
+                "force_measured" => |i| i.force_measured,
+                "force_ref" => |i| i.force_ref,
+                "tension_motor" => |i| i.tension_motor,
+                "speed" => |i| i.speed,
+                "command" => |i| i.command,
+                "time" => |i| i.time,
+                other => {
+                    return Err(PyValueError::new_err(format!(
+                        "unknown info `{other}`; allowed: force, force_measured, force_ref, tension_motor, speed, command, time"
+                    )))
+                }
+            };
+            for (v, info) in slice.iter_mut().zip(self.batch.infos()) {
+                *v = get(info);
+            }
+        }
+        Ok(())
+    }
+
+    /// Physical parameters of environment `index`'s current episode.
+    fn params<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.batch.len() {
+            return Err(PyValueError::new_err(format!(
+                "index = {index} is out of range: allowed 0 <= index <= {}",
+                self.batch.len() - 1
+            )));
+        }
+        params_dict(py, self.batch.env(index).params())
+    }
+
+    fn __len__(&self) -> usize {
+        self.batch.len()
+    }
+}
