@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint bench bench-rust reproduce tune clean
+.PHONY: all build test test-rust test-python lint bench bench-rust bench-throughput reproduce tune clean
 
 all: build
 
@@ -54,6 +54,11 @@ reproduce: build
 # Tune the classical presets once on the nominal rig (docs/baselines.md).
 tune: build
 	$(PY) -m baselines.tune
+
+# Throughput against peer environments (docs/performance.md); installs the `peers` extra.
+bench-throughput: build
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,peers
+	$(PY) -m benchmarks.throughput
 
 # Criterion benchmark of one control step.
 bench-rust:

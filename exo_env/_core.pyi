@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __all__ = [
     "RATED_SPEED",
+    "BatchCore",
     "Controllers",
     "CoreEnv",
     "__version__",
@@ -103,3 +104,27 @@ def identify_velocity_loop(
     max_delay: float = 0.02,
     settle: float = 0.2,
 ) -> dict[str, float]: ...
+
+@final
+class BatchCore:
+    def __new__(cls, num_envs: int, template: CoreEnv) -> BatchCore: ...
+    def reset(self, obs: npt.NDArray[np.float32], seed: int | None = None) -> None: ...
+    def reset_one(
+        self,
+        index: int,
+        obs_row: npt.NDArray[np.float32],
+        seed: int | None = None,
+        params: Mapping[str, float] | None = None,
+    ) -> None: ...
+    def step(
+        self,
+        actions: npt.NDArray[np.float32],
+        obs: npt.NDArray[np.float32],
+        rewards: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        final_obs: npt.NDArray[np.float32],
+    ) -> None: ...
+    def infos(self, out: dict[str, npt.NDArray[np.float64]], final: bool = False) -> None: ...
+    def params(self, index: int) -> dict[str, float]: ...
+    def __len__(self) -> int: ...

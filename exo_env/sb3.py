@@ -83,9 +83,7 @@ class RustVecEnv(VecEnv):
             if options:
                 extra = set(options) - {"params"}
                 if extra:
-                    raise ValueError(
-                        f"unknown reset option(s) {sorted(extra)}; allowed: 'params'"
-                    )
+                    raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
         if any(self._options):
             if any(o != self._options[0] for o in self._options):
                 for i in range(self.num_envs):

@@ -38,7 +38,7 @@ class RustBatch:
         self.template = template
         self.core = _core.BatchCore(int(num_envs), template._core)
         self.num_envs = int(num_envs)
-        dim = template.observation_space.shape[0]
+        dim = len(template.observation_names)
         self.obs = np.zeros((self.num_envs, dim), dtype=np.float32)
         self.final_obs = np.zeros_like(self.obs)
         self.rewards = np.zeros(self.num_envs, dtype=np.float64)
@@ -60,14 +60,13 @@ class RustBatch:
             return
         for i in range(self.num_envs):
             seed = None if seeds is None else seeds[i]
-            self.core.reset_one(i, self.obs[i], seed=None if seed is None else int(seed), params=params)
+            seed = None if seed is None else int(seed)
+            self.core.reset_one(i, self.obs[i], seed=seed, params=params)
 
     def step(self, actions: Any) -> None:
         a = np.asarray(actions)
         if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
-            raise ValueError(
-                f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}"
-            )
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
             raise ValueError(f"actions must be a real number array, got dtype {a.dtype}")
         np.copyto(self.actions, a.reshape(self.num_envs), casting="unsafe")
@@ -103,7 +102,9 @@ class BowdenForceVectorEnv(VectorEnv):
     Autoreset is same-step (``metadata["autoreset_mode"]``): when environment ``i`` ends, the
     returned observation is the first of its next episode, ``infos["final_obs"][i]`` holds the
     last one (``infos["_final_obs"]`` marks which). ``infos`` also carries per-environment
-    arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension, speed, command).
+    arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension, speed, command;
+    after an autoreset, those of the new episode's start, the last step's being in
+    ``infos["final_info"]``).
     Keywords are those of :class:`exo_env.BowdenForceEnv`.
     """
 
@@ -164,7 +165,11 @@ class BowdenForceVectorEnv(VectorEnv):
                 final[i] = b.final_obs[i].copy()
             infos["final_obs"] = final
             infos["_final_obs"] = done.copy()
+            self._batch.core.infos(self._info_buffers, final=True)
             infos["final_info"] = {}
+            for key, values in self._info_buffers.items():
+                infos["final_info"][key] = np.where(done, values, 0.0)
+                infos["final_info"][f"_{key}"] = done.copy()
             infos["_final_info"] = done.copy()
         return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), infos
 
@@ -176,4 +181,3 @@ class BowdenForceVectorEnv(VectorEnv):
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> BowdenForceVectorEnv:
     """The ``vector_entry_point`` of ``exo_env/BowdenForce-v0``."""
     return BowdenForceVectorEnv(num_envs=num_envs, **kwargs)
-

@@ -32,6 +32,7 @@ pub struct StepBuffers<'a> {
 #[derive(Debug, Clone)]
 pub struct BatchEnv {
     envs: Vec<ForceEnv>,
+    final_infos: Vec<StepInfo>,
     dim: usize,
 }
 
@@ -50,6 +51,7 @@ impl BatchEnv {
         let first = ForceEnv::new(config)?;
         Ok(Self {
             envs: vec![first; n],
+            final_infos: vec![StepInfo::default(); n],
             dim,
         })
     }
@@ -74,9 +76,14 @@ impl BatchEnv {
         &self.envs[i]
     }
 
-    /// The latest report of every environment.
+    /// The latest report of every environment (after an autoreset: that of the reset).
     pub fn infos(&self) -> impl Iterator<Item = &StepInfo> {
         self.envs.iter().map(|e| e.info())
+    }
+
+    /// The report of the last step of each environment's latest finished episode.
+    pub fn final_infos(&self) -> &[StepInfo] {
+        &self.final_infos
     }
 
     fn check(&self, name: &str, len: usize, expected: usize) -> Result<()> {
@@ -167,16 +174,24 @@ impl BatchEnv {
         let dim = self.dim;
         let g = GROUP;
         #[allow(clippy::type_complexity)]
-        let run = |(((((envs, acts), rows), rewards), terms), (truncs, lasts)): (
+        let run = |((((((envs, finals), acts), rows), rewards), terms), (truncs, lasts)): (
             (
-                (((&mut [ForceEnv], &[f32]), &mut [f32]), &mut [f64]),
+                ((((&mut [ForceEnv], &mut [StepInfo]), &[f32]), &mut [f32]), &mut [f64]),
                 &mut [bool],
             ),
             (&mut [bool], &mut [f32]),
-        )| { step_group(envs, acts, rows, rewards, terms, truncs, lasts, dim) };
+        )| {
+            let group = Group {
+                envs,
+                final_infos: finals,
+                actions: acts,
+            };
+            step_group(group, rows, rewards, terms, truncs, lasts, dim)
+        };
         if n >= PARALLEL_THRESHOLD {
             self.envs
                 .par_chunks_mut(g)
+                .zip(self.final_infos.par_chunks_mut(g))
                 .zip(actions.par_chunks(g))
                 .zip(out.obs.par_chunks_mut(g * dim))
                 .zip(out.rewards.par_chunks_mut(g))
@@ -190,6 +205,7 @@ impl BatchEnv {
         } else {
             self.envs
                 .chunks_mut(g)
+                .zip(self.final_infos.chunks_mut(g))
                 .zip(actions.chunks(g))
                 .zip(out.obs.chunks_mut(g * dim))
                 .zip(out.rewards.chunks_mut(g))
@@ -208,10 +224,14 @@ impl BatchEnv {
 /// turn, so that the processor overlaps their independent dependency chains.
 pub const GROUP: usize = 8;
 
-#[allow(clippy::too_many_arguments)]
+struct Group<'a> {
+    envs: &'a mut [ForceEnv],
+    final_infos: &'a mut [StepInfo],
+    actions: &'a [f32],
+}
+
 fn step_group(
-    envs: &mut [ForceEnv],
-    actions: &[f32],
+    group: Group<'_>,
     obs: &mut [f32],
     rewards: &mut [f64],
     terminated: &mut [bool],
@@ -219,6 +239,11 @@ fn step_group(
     final_obs: &mut [f32],
     dim: usize,
 ) -> Result<()> {
+    let Group {
+        envs,
+        final_infos,
+        actions,
+    } = group;
     for ((env, &a), row) in envs.iter_mut().zip(actions).zip(obs.chunks(dim)) {
         env.begin_step(a as f64, row)?;
     }
@@ -258,6 +283,7 @@ fn step_group(
         truncated[k] = r.truncated;
         if r.terminated || r.truncated {
             final_obs[k * dim..(k + 1) * dim].copy_from_slice(row);
+            final_infos[k] = *env.info();
             env.reset(None, &[], row)?;
         }
     }

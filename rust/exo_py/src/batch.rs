@@ -102,9 +102,11 @@ impl BatchCore {
         py.detach(|| batch.step(actions, out)).map_err(to_py)
     }
 
-    /// Fills arrays of per-environment quantities of the last step: any of `force`,
-    /// `force_measured`, `force_ref`, `tension_motor`, `speed`, `command`, `time`.
-    fn infos(&self, out: &Bound<'_, PyDict>) -> PyResult<()> {
+    /// Fills arrays of per-environment quantities of the last step (or, with `final`, of the
+    /// last step of each one's latest finished episode): any of `force`, `force_measured`,
+    /// `force_ref`, `tension_motor`, `speed`, `command`, `time`.
+    #[pyo3(signature = (out, r#final = false))]
+    fn infos(&self, out: &Bound<'_, PyDict>, r#final: bool) -> PyResult<()> {
         for (key, array) in out.iter() {
             let key: String = key.extract()?;
             let mut array: PyReadwriteArray1<'_, f64> = array.extract()?;
@@ -130,8 +132,14 @@ impl BatchCore {
                     )))
                 }
             };
-            for (v, info) in slice.iter_mut().zip(self.batch.infos()) {
-                *v = get(info);
+            if r#final {
+                for (v, info) in slice.iter_mut().zip(self.batch.final_infos()) {
+                    *v = get(info);
+                }
+            } else {
+                for (v, info) in slice.iter_mut().zip(self.batch.infos()) {
+                    *v = get(info);
+                }
             }
         }
         Ok(())

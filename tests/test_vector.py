@@ -1,0 +1,167 @@
+"""Batched environments: equivalence with single environments, thread independence, and the
+Gymnasium and SB3 vector contracts."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from exo_env import BowdenForceEnv, BowdenForceVectorEnv
+from exo_env.sb3 import RustVecEnv
+
+ENV_ID = "exo_env/BowdenForce-v0"
+KWARGS = {"randomize": True, "episode_seconds": 0.12}
+
+
+def actions_for(step: int, n: int) -> np.ndarray:
+    i = np.arange(n)
+    return (0.4 * np.sin(0.05 * step * (i + 1))).astype(np.float32).reshape(n, 1)
+
+
+def test_env_i_is_bit_identical_to_a_single_env_over_episodes_with_resets():
+    n, seed = 4, 21
+    venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **KWARGS)
+    obs, _ = venv.reset(seed=seed)
+    singles = [BowdenForceEnv(**KWARGS) for _ in range(n)]
+    [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
+    ends = 0
+    for step in range(400):  # several 120-step episodes
+        actions = actions_for(step, n)
+        obs, rewards, terminated, truncated, infos = venv.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, info = env.step(actions[i])
+            assert r == rewards[i] and te == terminated[i] and tr == truncated[i]
+            if te or tr:
+                ends += 1
+                np.testing.assert_array_equal(infos["final_obs"][i], o)
+                assert infos["final_info"]["force"][i] == info["force"]
+                o, info = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+            assert infos["force"][i] == info["force"]
+    assert ends >= 3 * n
+
+
+def run_batch(threads: int) -> str:
+    code = (
+        "import numpy as np, hashlib\n"
+        "from exo_env.sb3 import RustVecEnv\n"
+        "v = RustVecEnv(num_envs=300, seed=3, randomize=True, episode_seconds=0.05)\n"
+        "h = hashlib.sha256(v.reset().tobytes())\n"
+        "for k in range(150):\n"
+        "    a = (0.3 * np.sin(0.1 * k + np.arange(300))).astype(np.float32)[:, None]\n"
+        "    o, r, d, _ = v.step(a)\n"
+        "    h.update(o.tobytes()); h.update(r.tobytes()); h.update(d.tobytes())\n"
+        "print(h.hexdigest())\n"
+    )
+    env = {**os.environ, "RAYON_NUM_THREADS": str(threads)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_results_are_identical_for_one_and_two_threads():
+    assert run_batch(1) == run_batch(2)
+
+
+def test_gymnasium_vector_contract():
+    n = 3
+    venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **KWARGS)
+    assert isinstance(venv, BowdenForceVectorEnv)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert venv.single_action_space == BowdenForceEnv().action_space
+    obs, infos = venv.reset(seed=0)
+    assert obs in venv.observation_space and obs.shape == (n, 13)
+    assert infos["force"].shape == (n,) and infos["_force"].all()
+    seen_end = False
+    for _step in range(130):
+        obs, rewards, terminated, truncated, infos = venv.step(venv.action_space.sample() * 0)
+        assert obs in venv.observation_space
+        assert rewards.shape == (n,) and terminated.dtype == bool
+        if (terminated | truncated).any():
+            seen_end = True
+            assert infos["_final_obs"].tolist() == (terminated | truncated).tolist()
+            for i in np.flatnonzero(truncated):
+                assert infos["final_obs"][i] in venv.single_observation_space
+                # The returned observation starts the next episode: reference at t = 0.
+                assert not np.array_equal(obs[i], infos["final_obs"][i])
+    assert seen_end
+    # Per-environment seeds and reset options.
+    obs_a, _ = venv.reset(seed=[5, 6, 7])
+    obs_b, _ = venv.reset(seed=5)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    _, _ = venv.reset(seed=1, options={"params": {"mu_theta": 0.3}})
+    assert all(venv.params(i)["mu_theta"] == 0.3 for i in range(n))
+
+
+@pytest.mark.parametrize(
+    "actions",
+    [
+        np.full((3, 1), np.nan, dtype=np.float32),
+        np.full((3, 1), 2.0, dtype=np.float32),
+        np.zeros((2, 1), dtype=np.float32),
+        np.zeros((3, 2), dtype=np.float32),
+        np.array([["a"], ["b"], ["c"]]),
+    ],
+)
+def test_bad_action_batches_raise_value_error(actions):
+    venv = BowdenForceVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="actions"):
+        venv.step(actions)
+    sb3 = RustVecEnv(num_envs=3, seed=0)
+    sb3.reset()
+    with pytest.raises(ValueError, match="actions"):
+        sb3.step(actions)
+
+
+def test_sb3_same_step_reset_semantics_and_attributes():
+    venv = RustVecEnv(ENV_ID, num_envs=2, seed=4, **KWARGS)
+    obs = venv.reset()
+    single = BowdenForceEnv(**KWARGS)
+    o_single, _ = single.reset(seed=5)
+    np.testing.assert_array_equal(obs[1], o_single)
+    for _step in range(120):
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 1), dtype=np.float32))
+        o_single, r, te, tr, _ = single.step(np.zeros(1, dtype=np.float32))
+        assert rewards[1] == np.float32(r)
+    assert dones.all()
+    assert infos[1]["TimeLimit.truncated"] is True
+    np.testing.assert_array_equal(infos[1]["terminal_observation"], o_single)
+    assert venv.get_attr("dt") == [1e-3, 1e-3]
+    assert venv.get_attr("params", 0)[0]["mu_theta"] != venv.get_attr("params", 1)[0]["mu_theta"]
+    venv.set_attr("tag", "a", indices=[1])
+    assert venv.get_attr("tag", [1]) == ["a"]
+    with pytest.raises(AttributeError):
+        venv.get_attr("nonexistent")
+    with pytest.raises(AttributeError):
+        venv.set_attr("dt", 1.0)
+    options = {"params": {"slack": 0.0}}
+    ((obs0, info0),) = venv.env_method("reset", indices=[0], seed=9, options=options)
+    assert info0["params"]["slack"] == 0.0
+    assert venv.env_is_wrapped(gym.Wrapper) == [False, False]
+    assert venv.seed(10) == [10, 11]
+    np.testing.assert_array_equal(venv.reset()[0], BowdenForceEnv(**KWARGS).reset(seed=10)[0])
+
+
+def test_sb3_wrappers_monitor_and_normalize():
+    venv = VecNormalize(VecMonitor(RustVecEnv(num_envs=4, seed=0, **KWARGS)))
+    venv.reset()
+    episodes = []
+    for _ in range(250):
+        _, rewards, dones, infos = venv.step(np.zeros((4, 1), dtype=np.float32))
+        assert np.all(np.isfinite(rewards))
+        episodes += [info["episode"] for info in infos if "episode" in info]
+    assert len(episodes) >= 8
+    assert all(e["l"] == 120 for e in episodes)
+
+
+def test_unknown_env_id_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown environment id"):
+        RustVecEnv("CartPole-v1", num_envs=2)
