@@ -28,7 +28,8 @@ fn main() {
         let dim = b.observation_dim();
         let mut obs = vec![0.0f32; batch * dim];
         let mut last = obs.clone();
-        let (mut rew, mut term, mut trunc) = (vec![0.0; batch], vec![false; batch], vec![false; batch]);
+        let (mut rew, mut term, mut trunc) =
+            (vec![0.0; batch], vec![false; batch], vec![false; batch]);
         b.reset(Some(0), &mut obs).unwrap();
         let steps = n / batch as u64;
         for k in 0..steps {
@@ -42,7 +43,10 @@ fn main() {
             };
             b.step(&actions, out).unwrap();
         }
-        println!("{:.1} ns/env-step", start.elapsed().as_nanos() as f64 / (steps * batch as u64) as f64);
+        println!(
+            "{:.1} ns/env-step",
+            start.elapsed().as_nanos() as f64 / (steps * batch as u64) as f64
+        );
         return;
     }
     let config = EnvConfig {
@@ -60,5 +64,8 @@ fn main() {
             env.reset(None, &[], &mut obs).unwrap();
         }
     }
-    println!("{:.1} ns/step", start.elapsed().as_nanos() as f64 / n as f64);
+    println!(
+        "{:.1} ns/step",
+        start.elapsed().as_nanos() as f64 / n as f64
+    );
 }

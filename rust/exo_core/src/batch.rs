@@ -176,7 +176,10 @@ impl BatchEnv {
         #[allow(clippy::type_complexity)]
         let run = |((((((envs, finals), acts), rows), rewards), terms), (truncs, lasts)): (
             (
-                ((((&mut [ForceEnv], &mut [StepInfo]), &[f32]), &mut [f32]), &mut [f64]),
+                (
+                    (((&mut [ForceEnv], &mut [StepInfo]), &[f32]), &mut [f32]),
+                    &mut [f64],
+                ),
                 &mut [bool],
             ),
             (&mut [bool], &mut [f32]),
