@@ -57,6 +57,8 @@ struct Eval {
     friction: f64,
     /// d(T_d + F_f)/dx
     far_slope: f64,
+    tension_motor: f64,
+    tension_distal: f64,
     /// Which piece of the piecewise-linear law: motor side taut, distal side taut, friction
     /// state (0 stick, 1 upper bound, 2 lower bound).
     branch: (bool, bool, u8),
@@ -87,6 +89,34 @@ impl Cable {
     /// Stiffness of the motor-side half k_1 (N/m), the largest slope of T_p in x_p.
     pub fn motor_side_stiffness(&self) -> f64 {
         self.k1
+    }
+
+    /// The state after quasi-static forward pulling from the just-taut, unloaded cable until
+    /// the distal tension is `distal` (N), under friction factors `c_plus`, `c_minus`; returns
+    /// the motor-end position `a` it took.
+    ///
+    /// From rest the node either slides at the capstan bound, `F_f = c⁺ T_d`, or, when the
+    /// pre-sliding stiffness is the smaller (`σ₀ < c⁺ k_2`), never reaches it and sticks
+    /// elastically, `F_f = σ₀ x`; both are linear in the travel, so the state is exact.
+    pub fn load_quasi_static(&mut self, distal: f64, c_plus: f64, c_minus: f64) -> f64 {
+        let x = distal / self.k2;
+        let friction = x * self.sigma0.min(c_plus * self.k2);
+        let a = x + (distal + friction) / self.k1;
+        self.x = x;
+        self.w = x - friction * self.inv_sigma0;
+        self.last_a = a;
+        self.node_gain = 0.0;
+        self.solve_with(a, c_plus, c_minus);
+        a
+    }
+
+    /// d T_d / d a of the current solution (N/m).
+    pub fn distal_gain(&self) -> f64 {
+        if self.x > 0.0 {
+            self.k2 * self.node_gain
+        } else {
+            0.0
+        }
     }
 
     /// Node position (m).
@@ -129,6 +159,8 @@ impl Cable {
             slope: dtp - dtd - dfriction,
             friction,
             far_slope: dtd + dfriction,
+            tension_motor: tp,
+            tension_distal: td,
             branch: (a > x, x > 0.0, state),
         }
     }
@@ -182,10 +214,10 @@ impl Cable {
         self.friction = e.friction;
         // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.
         self.w = x - e.friction * self.inv_sigma0;
-        self.tension_motor = if a > x { self.k1 * (a - x) } else { 0.0 };
-        self.tension_distal = if x > 0.0 { self.k2 * x } else { 0.0 };
+        self.tension_motor = e.tension_motor;
+        self.tension_distal = e.tension_distal;
         self.last_a = a;
-        if a > x {
+        if e.branch.0 {
             if e.far_slope != self.gain_slope {
                 self.gain_slope = e.far_slope;
                 self.node_gain = self.k1 / (self.k1 + e.far_slope);

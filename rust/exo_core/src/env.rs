@@ -88,6 +88,10 @@ pub struct Pretension {
     pub speed: f64,
     /// Simulated time after which pre-tensioning gives up (s).
     pub timeout: f64,
+    /// Whether to skip the quasi-static part of the loading in closed form (see
+    /// [`crate::plant::Plant::preload`]): up to 4 noise standard deviations below the force
+    /// at which the reading can first trigger, the rest simulated.
+    pub fast_forward: bool,
 }
 
 impl Default for Pretension {
@@ -96,6 +100,7 @@ impl Default for Pretension {
             force: 5.0,
             speed: 0.2 * std::f64::consts::TAU / 60.0,
             timeout: 60.0,
+            fast_forward: true,
         }
     }
 }
@@ -327,6 +332,9 @@ pub struct ForceEnv {
     info: StepInfo,
     reference_now: crate::reference::Derivatives,
     progress: Progress,
+    /// sin and cos of the gait phase 2πt/T, advanced by a rotation each control period.
+    phase: (f64, f64),
+    phase_step: (f64, f64),
     needs_reset: bool,
 }
 
@@ -366,6 +374,8 @@ impl ForceEnv {
             info: StepInfo::default(),
             reference_now: [0.0; 4],
             progress: Progress::default(),
+            phase: (0.0, 1.0),
+            phase_step: (0.0, 1.0),
             needs_reset: true,
         })
     }
@@ -428,6 +438,8 @@ impl ForceEnv {
         self.plant.reset(&params, dt)?;
         self.latency.reset(params.command_latency as usize, 0.0);
         self.time = 0.0;
+        self.phase = (0.0, 1.0);
+        self.phase_step = (std::f64::consts::TAU * self.config.control_dt / self.period).sin_cos();
         self.steps = 0;
         self.needs_reset = false;
 
@@ -435,20 +447,31 @@ impl ForceEnv {
         if let Some(pt) = self.config.pretension {
             command = pt.speed;
             self.plant.start_taut(pt.speed);
+            // The reading can trigger once bias, noise and quantisation can lift it above
+            // the threshold; up to 4σ below that the loading is quasi-static.
+            let jump = pt.force
+                - params.force_bias
+                - 4.0 * params.force_noise
+                - params.force_resolution
+                - 0.1;
+            if pt.fast_forward && jump > 0.0 {
+                self.plant.set_mu_theta(self.bend_now());
+                self.plant.preload(pt.speed, jump);
+            }
             self.latency
                 .reset(params.command_latency as usize, pt.speed);
             self.encoder = Encoder::new(&params, self.plant.servo.angle);
             // At least one period, so that the sensors have been read once.
             let periods = ((pt.timeout / self.config.control_dt).ceil() as u64).max(1);
             for _ in 0..periods {
-                self.control_period(pt.speed, 0.0);
+                self.control_period(pt.speed);
                 if self.info.force_measured > pt.force {
                     break;
                 }
             }
         } else {
             self.encoder = Encoder::new(&params, self.plant.servo.angle);
-            self.control_period(0.0, 0.0);
+            self.control_period(0.0);
         }
         self.time = 0.0;
         self.last_action = command / RATED_SPEED;
@@ -504,7 +527,7 @@ impl ForceEnv {
     /// Starts a control period; returns the command to hold over its physics steps.
     #[inline]
     pub(crate) fn begin_period(&mut self) -> f64 {
-        self.set_bend(self.time);
+        self.set_bend();
         self.latency.push(self.progress.action * RATED_SPEED)
     }
 
@@ -526,6 +549,8 @@ impl ForceEnv {
         self.sample_sensors(self.latency_last());
         self.progress.periods += 1;
         self.time += self.config.control_dt;
+        let ((s, c), (sd, cd)) = (self.phase, self.phase_step);
+        self.phase = (s * cd + c * sd, c * cd - s * sd);
         self.refresh_reference();
         let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
         self.progress.tracking -= self.config.error_weight * e * e;
@@ -576,9 +601,9 @@ impl ForceEnv {
         Ok(())
     }
 
-    /// One control period under output-shaft command `u`; `t` is the time at its start.
-    fn control_period(&mut self, u: f64, t: f64) {
-        self.set_bend(t);
+    /// One control period under output-shaft command `u` (at the current phase).
+    fn control_period(&mut self, u: f64) {
+        self.set_bend();
         let applied = self.latency.push(u);
         for _ in 0..self.config.physics_substeps {
             self.plant.step(applied);
@@ -586,16 +611,23 @@ impl ForceEnv {
         self.sample_sensors(applied);
     }
 
-    /// The friction factor of the sheath's bend at time `t`.
+    /// The friction factor μΘ of the sheath's bend now (the gait phase's rotation state).
     #[inline]
-    fn set_bend(&mut self, t: f64) {
+    fn bend_now(&self) -> f64 {
         let p = &self.params;
-        let mu = if p.bend_amplitude > 0.0 {
-            let phase = std::f64::consts::TAU * t / self.period + p.bend_phase;
-            p.mu_theta * (1.0 + p.bend_amplitude * phase.sin())
+        if p.bend_amplitude > 0.0 {
+            let (s, c) = self.phase;
+            let (sp, cp) = p.bend_phase.sin_cos();
+            p.mu_theta * (1.0 + p.bend_amplitude * (s * cp + c * sp))
         } else {
             p.mu_theta
-        };
+        }
+    }
+
+    /// Applies the sheath's bend now.
+    #[inline]
+    fn set_bend(&mut self) {
+        let mu = self.bend_now();
         self.plant.set_mu_theta(mu);
         self.info.mu_theta = mu;
     }
@@ -639,11 +671,11 @@ impl ForceEnv {
             obs[i] = (self.reference.value(self.time + h) / FORCE_SCALE) as f32;
             i += 1;
         }
-        let phase = std::f64::consts::TAU * self.time / self.period;
+        let (phase_sin, phase_cos) = self.phase;
         obs[i] = ((d[0] - info.force_measured) / FORCE_SCALE) as f32;
         obs[i + 1] = (info.speed_measured / RATED_SPEED) as f32;
         obs[i + 2] = (info.command / RATED_SPEED) as f32;
-        obs[i + 3] = phase.sin() as f32;
-        obs[i + 4] = phase.cos() as f32;
+        obs[i + 3] = phase_sin as f32;
+        obs[i + 4] = phase_cos as f32;
     }
 }

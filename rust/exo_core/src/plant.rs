@@ -90,6 +90,33 @@ impl Plant {
         self.delayed_command = u;
     }
 
+    /// After [`Plant::start_taut`] with command `u`: fast-forwards the slow, quasi-static
+    /// loading at that command to the distal tension `distal` (N), in closed form.
+    ///
+    /// At pre-tensioning speed (0.2 r/min) the servo is in its steady state for the command
+    /// under the slowly growing load and the cable slides quasi-statically, so the state at any
+    /// tension follows without simulating the seconds of loading that lead to it: the cable
+    /// from [`Cable::load_quasi_static`], the motor angle from the cable travel, the servo's
+    /// integrator from the load torque, and the force sensor from the ramp.
+    pub fn preload(&mut self, u: f64, distal: f64) {
+        let a = self
+            .cable
+            .load_quasi_static(distal, self.c_plus, self.c_minus);
+        let load = self.lever * self.cable.tension_motor;
+        let mut servo = Servo::steady(&self.gains, u);
+        servo.integrator += load / self.gains.ki;
+        servo.torque += load;
+        servo.angle = (a + self.params.slack) / self.lever;
+        self.servo = servo;
+        // Work of the quasi-static loading: T_p grows linearly with a from zero.
+        self.work = 0.5 * self.cable.tension_motor * a;
+        self.work_throughput = self.work;
+        let cable_speed = self.lever * self.servo.speed;
+        let rate = self.cable.distal_gain() * cable_speed;
+        self.force_sensor
+            .fill_ramp(self.cable.tension_distal, rate, self.dt);
+    }
+
     /// Parameters of this episode.
     pub fn params(&self) -> &PlantParams {
         &self.params
@@ -105,7 +132,8 @@ impl Plant {
         if mu_theta != self.mu_theta {
             self.mu_theta = mu_theta;
             self.c_plus = mu_theta.exp_m1();
-            self.c_minus = -(-mu_theta).exp_m1();
+            // 1 − e^{−μΘ} = (e^{μΘ} − 1) / e^{μΘ}
+            self.c_minus = self.c_plus / (1.0 + self.c_plus);
         }
     }
 

@@ -58,6 +58,23 @@ impl ForceSensor {
         self.resolution = p.force_resolution;
     }
 
+    /// The state after a long ramp of the distal tension at `rate` (N/s) that reaches `now`
+    /// (N) at this step, starting from zero: the delay line holds the ramp's past values and
+    /// the low-pass filter its steady ramp lag.
+    pub fn fill_ramp(&mut self, now: f64, rate: f64, dt: f64) {
+        let n = self.delay.len();
+        for k in (1..=n).rev() {
+            self.delay.push((now - rate * dt * k as f64).max(0.0));
+        }
+        let delayed = (now - rate * dt * n as f64).max(0.0);
+        let lag = if self.alpha > 0.0 {
+            rate * dt * (1.0 - self.alpha) / self.alpha
+        } else {
+            0.0
+        };
+        self.filtered = (delayed - lag).max(0.0);
+    }
+
     /// Feeds the true distal tension of one physics step.
     #[inline]
     pub fn physics_step(&mut self, tension: f64) {

@@ -275,3 +275,51 @@ fn same_seed_gives_the_same_trajectory() {
     let c = random_rollout(&config, 4, 1000);
     assert_ne!(a, c);
 }
+
+#[test]
+fn fast_forwarded_pretension_matches_the_simulated_one() {
+    use exo_core::env::Pretension;
+    for (mu, slack, sigma_ratio, spring) in [
+        (0.56, 2e-3, 1.0, 1e4),
+        (1.0, 4e-3, 0.3, 3e4),
+        (0.2, 0.0, 3.0, 5e3),
+    ] {
+        let run = |fast: bool| {
+            let mut config = EnvConfig::default();
+            config.params.mu_theta = mu;
+            config.params.slack = slack;
+            config.params.presliding_ratio = sigma_ratio;
+            config.params.spring_stiffness = spring;
+            config.params.force_noise = 0.0;
+            config.pretension = Some(Pretension {
+                fast_forward: fast,
+                ..Pretension::default()
+            });
+            let mut env = ForceEnv::new(config.clone()).unwrap();
+            let mut obs = vec![0.0f32; config.observation_dim()];
+            env.reset(Some(0), &[], &mut obs).unwrap();
+            let start = (*env.info(), env.plant().output_angle());
+            let mut forces = Vec::new();
+            for k in 0..300 {
+                env.step(0.1 * (k as f64 * 0.02).sin(), &mut obs).unwrap();
+                forces.push(env.info().force);
+            }
+            (start, forces)
+        };
+        let ((slow, slow_angle), slow_forces) = run(false);
+        let ((fast, fast_angle), fast_forces) = run(true);
+        println!(
+            "μΘ {mu}: start force {:.4} vs {:.4} N, motor side {:.4} vs {:.4} N, angle {:.6} vs {:.6}",
+            slow.force, fast.force, slow.tension_motor, fast.tension_motor, slow_angle, fast_angle
+        );
+        assert!((slow.force - fast.force).abs() < 0.02);
+        assert!((slow.tension_motor - fast.tension_motor).abs() < 0.05);
+        assert!((slow_angle - fast_angle).abs() < 1e-4);
+        let worst = slow_forces
+            .iter()
+            .zip(&fast_forces)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.1, "trajectories differ by {worst} N");
+    }
+}
