@@ -71,6 +71,7 @@ class RustVecEnv(VecEnv):
             self._batch.num_envs, self._template.observation_space, self._template.action_space
         )
         self._actions: np.ndarray | None = None
+        self._infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if seed is not None:
             self.seed(seed)
 
@@ -110,12 +111,20 @@ class RustVecEnv(VecEnv):
         b = self._batch
         b.step(self._actions)
         self._actions = None
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        for i in np.flatnonzero(b.terminated | b.truncated):
-            infos[i]["terminal_observation"] = b.final_obs[i].copy()
-            infos[i]["TimeLimit.truncated"] = bool(b.truncated[i] and not b.terminated[i])
+        # Empty info dicts are reused from step to step (making 1024 new ones costs more than
+        # the stepping of a small batch); any dict that something has filled since is replaced.
+        infos = self._infos
+        if any(infos):
+            for i, info in enumerate(infos):
+                if info:
+                    infos[i] = {}
         dones = b.terminated | b.truncated
-        return b.obs.copy(), b.rewards.astype(np.float32), dones, infos
+        for i in np.flatnonzero(dones):
+            infos[i] = {
+                "terminal_observation": b.final_obs[i].copy(),
+                "TimeLimit.truncated": bool(b.truncated[i] and not b.terminated[i]),
+            }
+        return b.obs.copy(), b.rewards.astype(np.float32), dones, list(infos)
 
     def close(self) -> None:
         pass
