@@ -22,13 +22,14 @@ from exo_env._core import (
     training_ranges,
 )
 from exo_env._core import __version__ as __version__
-from exo_env.envs import BowdenForceEnv
+from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv
 from exo_env.references import read_profile_csv
 from exo_env.vector import BowdenForceVectorEnv
 
 __all__ = [
     "RATED_SPEED",
     "BowdenForceEnv",
+    "BowdenForceResidualEnv",
     "BowdenForceVectorEnv",
     "CoreEnv",
     "identify_velocity_loop",
@@ -37,10 +38,13 @@ __all__ = [
     "training_ranges",
 ]
 
-if "exo_env/BowdenForce-v0" not in registry:
-    register(
-        id="exo_env/BowdenForce-v0",
-        entry_point="exo_env.envs:BowdenForceEnv",
-        vector_entry_point="exo_env.vector:make_vector_env",
-        disable_env_checker=False,
-    )
+for _id, _cls, _vector in (
+    ("exo_env/BowdenForce-v0", "BowdenForceEnv", "make_vector_env"),
+    ("exo_env/BowdenForceResidual-v0", "BowdenForceResidualEnv", "make_residual_vector_env"),
+):
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point=f"exo_env.envs:{_cls}",
+            vector_entry_point=f"exo_env.vector:{_vector}",
+        )

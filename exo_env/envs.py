@@ -95,6 +95,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    _ID = "BowdenForce-v0"
+    _KEYWORDS: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -114,12 +116,13 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         preview: Sequence[float] = tuple(_DEFAULTS["preview"]),
         pretension: bool | Mapping[str, float] = True,
         render_mode: str | None = None,
+        _residual: dict[str, Any] | None = None,
         **unknown: Any,
     ) -> None:
         if unknown:
             raise ValueError(
-                f"unknown keyword argument(s) {sorted(unknown)} for BowdenForce-v0; allowed: "
-                + ", ".join(_KEYWORDS)
+                f"unknown keyword argument(s) {sorted(unknown)} for {self._ID}; allowed: "
+                + ", ".join(self._KEYWORDS)
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -142,6 +145,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
             termination_penalty=_float("termination_penalty", termination_penalty),
             preview=list(preview),
             pretension=pretension,
+            residual=_residual,
         )
         self.render_mode = render_mode
         self.observation_names: list[str] = list(self._core.observation_names)
@@ -237,6 +241,83 @@ _KEYWORDS = (
     "preview",
     "pretension",
     "render_mode",
+)
+
+
+BowdenForceEnv._KEYWORDS = _KEYWORDS
+
+
+class BowdenForceResidualEnv(BowdenForceEnv):
+    """Residual force tracking: the agent adds a correction to a classical controller.
+
+    ## Description
+
+    As ``BowdenForce-v0``, but the servo command is ``u = u_base + α · ω_rated · a``: ``u_base``
+    is a classical controller preset (DOB+FFPD by default) computed in Rust inside the
+    environment every control period, ``a ∈ [-1, 1]`` the agent's action, held for
+    ``action_repeat`` control periods while the base controller keeps running every period.
+    With ``a = 0`` the trajectory is bit-identical to running the base preset as a policy on
+    ``BowdenForce-v0``.
+
+    ## Observation Space
+
+    That of ``BowdenForce-v0``, and with ``observe_base`` a last entry ``base_command``: the
+    base command of the coming control period as a fraction of the rated speed.
+
+    ## Rewards
+
+    As ``BowdenForce-v0``; the command-rate term acts on the summed command.
+
+    ## Arguments
+
+    Those of ``BowdenForce-v0``, and ``base`` (preset name, ``"dob_ffpd"``), ``base_settings``
+    (dict of the preset's settings), ``residual_scale`` (α, 0.2), ``observe_base`` (True),
+    ``clip_command`` (True: the summed command is clipped to the servo's command range).
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    _ID = "BowdenForceResidual-v0"
+
+    def __init__(
+        self,
+        *,
+        base: str = "dob_ffpd",
+        base_settings: Mapping[str, float] | None = None,
+        residual_scale: float = 0.2,
+        observe_base: bool = True,
+        clip_command: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        for name, value in (("observe_base", observe_base), ("clip_command", clip_command)):
+            if not isinstance(value, bool):
+                raise ValueError(f"{name} must be a bool, got {value!r}")
+        residual = {
+            "base": base,
+            "settings": dict(base_settings or {}),
+            "scale": _float("residual_scale", residual_scale),
+            "observe_base": observe_base,
+            "clip": clip_command,
+        }
+        super().__init__(_residual=residual, **kwargs)
+        self.base = base
+        self.residual_scale = float(residual_scale)
+
+    @property
+    def base_command(self) -> float:
+        """The base command of the coming control period (fraction of the rated speed)."""
+        return float(self._core.base_command)
+
+
+BowdenForceResidualEnv._KEYWORDS = (
+    *_KEYWORDS,
+    "base",
+    "base_settings",
+    "residual_scale",
+    "observe_base",
+    "clip_command",
 )
 
 

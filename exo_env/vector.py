@@ -21,12 +21,15 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from exo_env import _core
-from exo_env.envs import BowdenForceEnv
+from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv
 
 #: Per-environment quantities reported in the Gymnasium vector env's ``infos``.
 INFO_KEYS = ("time", "force", "force_measured", "force_ref", "tension_motor", "speed", "command")
 
-ENV_CLASSES: dict[str, type[BowdenForceEnv]] = {"exo_env/BowdenForce-v0": BowdenForceEnv}
+ENV_CLASSES: dict[str, type[BowdenForceEnv]] = {
+    "exo_env/BowdenForce-v0": BowdenForceEnv,
+    "exo_env/BowdenForceResidual-v0": BowdenForceResidualEnv,
+}
 
 
 class RustBatch:
@@ -114,6 +117,10 @@ class BowdenForceVectorEnv(VectorEnv):
         if kwargs.get("render_mode") is not None:
             raise ValueError("render_mode is not supported by the batched environment")
         kwargs.pop("render_mode", None)
+        if env_id not in ENV_CLASSES:
+            raise ValueError(
+                f"unknown environment id {env_id!r}; batched ids: {sorted(ENV_CLASSES)}"
+            )
         template = ENV_CLASSES[env_id](**kwargs)
         self._batch = RustBatch(num_envs, template)
         self.num_envs = self._batch.num_envs
@@ -181,3 +188,9 @@ class BowdenForceVectorEnv(VectorEnv):
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> BowdenForceVectorEnv:
     """The ``vector_entry_point`` of ``exo_env/BowdenForce-v0``."""
     return BowdenForceVectorEnv(num_envs=num_envs, **kwargs)
+
+
+def make_residual_vector_env(num_envs: int = 1, **kwargs: Any) -> BowdenForceVectorEnv:
+    """The ``vector_entry_point`` of ``exo_env/BowdenForceResidual-v0``."""
+    env_id = "exo_env/BowdenForceResidual-v0"
+    return BowdenForceVectorEnv(num_envs=num_envs, env_id=env_id, **kwargs)

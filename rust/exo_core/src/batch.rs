@@ -29,7 +29,7 @@ pub struct StepBuffers<'a> {
 }
 
 /// A batch of environments sharing one configuration.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct BatchEnv {
     envs: Vec<ForceEnv>,
     final_infos: Vec<StepInfo>,
@@ -48,9 +48,11 @@ impl BatchEnv {
             });
         }
         let dim = config.observation_dim();
-        let first = ForceEnv::new(config)?;
+        let envs = (0..n)
+            .map(|_| ForceEnv::new(config.clone()))
+            .collect::<Result<Vec<_>>>()?;
         Ok(Self {
-            envs: vec![first; n],
+            envs,
             final_infos: vec![StepInfo::default(); n],
             dim,
         })

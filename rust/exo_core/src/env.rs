@@ -12,6 +12,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::control::{preset, Controller, ObservationLayout};
 use crate::delay::DelayLine;
 use crate::error::{check_integer, check_range, Error, Result};
 use crate::params::{check_param, PlantParams};
@@ -105,6 +106,36 @@ impl Default for Pretension {
     }
 }
 
+/// A residual environment: the servo command is `u = u_base + α ω_rated a`, where `u_base` is a
+/// controller preset computed inside the environment every control period and `a ∈ [−1, 1]`
+/// the agent's action.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Residual {
+    /// The base controller preset (see [`crate::control::preset`]).
+    pub base: String,
+    /// Overrides of the preset's settings.
+    pub settings: Vec<(String, f64)>,
+    /// α, the residual's share of the rated speed.
+    pub scale: f64,
+    /// Whether the observation ends with the base command (fraction of the rated speed).
+    pub observe_base: bool,
+    /// Whether the summed command is clipped to the servo's command range [−1, 1]; without,
+    /// the servo's own speed limit saturates it.
+    pub clip: bool,
+}
+
+impl Default for Residual {
+    fn default() -> Self {
+        Self {
+            base: "dob_ffpd".into(),
+            settings: Vec::new(),
+            scale: 0.2,
+            observe_base: true,
+            clip: true,
+        }
+    }
+}
+
 /// Configuration of an environment (everything but the per-episode draws).
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvConfig {
@@ -136,6 +167,8 @@ pub struct EnvConfig {
     pub params: PlantParams,
     /// Per-episode randomisation around (replacing) the base parameters.
     pub randomization: Randomization,
+    /// A residual on top of a base controller, or none (the plain environment).
+    pub residual: Option<Residual>,
 }
 
 impl Default for EnvConfig {
@@ -155,6 +188,7 @@ impl Default for EnvConfig {
             reference: ReferenceSpec::Fixed(Reference::knee()),
             params: PlantParams::default(),
             randomization: Randomization::none(),
+            residual: None,
         }
     }
 }
@@ -197,6 +231,10 @@ impl EnvConfig {
             check_range(&format!("preview[{i}]"), h, 0.0, 10.0)?;
         }
         self.reference.validate()?;
+        if let Some(r) = &self.residual {
+            check_range("residual_scale", r.scale, 0.0, 2.0)?;
+            crate::control::preset::build(&r.base, self.control_dt, &r.settings)?;
+        }
         if let Some(p) = &self.pretension {
             check_range("pretension.force", p.force, 0.0, 1000.0)?;
             check_range("pretension.speed", p.speed, 1e-4, RATED_SPEED)?;
@@ -253,6 +291,9 @@ impl EnvConfig {
             .iter()
             .map(|s| s.to_string()),
         );
+        if self.observes_base() {
+            names.push("base_command".into());
+        }
         names
     }
 
@@ -267,12 +308,24 @@ impl EnvConfig {
         ];
         s.extend(self.preview.iter().map(|_| FORCE_SCALE));
         s.extend([FORCE_SCALE, RATED_SPEED, RATED_SPEED, 1.0, 1.0]);
+        if self.observes_base() {
+            s.push(RATED_SPEED);
+        }
         s
     }
 
     /// Length of the observation vector.
     pub fn observation_dim(&self) -> usize {
+        self.plain_observation_dim() + usize::from(self.observes_base())
+    }
+
+    /// Length of the plain environment's part of the observation.
+    pub fn plain_observation_dim(&self) -> usize {
         10 + self.preview.len()
+    }
+
+    fn observes_base(&self) -> bool {
+        self.residual.as_ref().is_some_and(|r| r.observe_base)
     }
 }
 
@@ -314,9 +367,12 @@ pub struct StepOutcome {
 }
 
 /// One environment.
-#[derive(Debug, Clone)]
 pub struct ForceEnv {
     config: EnvConfig,
+    base: Option<Box<dyn Controller>>,
+    base_next: f64,
+    scratch: Vec<f32>,
+    layout: ObservationLayout,
     master: ChaCha8Rng,
     rng: ChaCha8Rng,
     plant: Plant,
@@ -341,7 +397,10 @@ pub struct ForceEnv {
 /// State of a step in progress (see [`ForceEnv::begin_step`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Progress {
+    /// The agent's action.
     action: f64,
+    /// The command fraction of the step's first period (the action in a plain environment).
+    applied: f64,
     tracking: f64,
     periods: u32,
     terminated: bool,
@@ -351,6 +410,10 @@ impl ForceEnv {
     /// A new environment (call [`ForceEnv::reset`] before stepping).
     pub fn new(config: EnvConfig) -> Result<Self> {
         config.validate()?;
+        let base = match &config.residual {
+            Some(r) => Some(preset::build(&r.base, config.control_dt, &r.settings)?),
+            None => None,
+        };
         let params = config.params;
         let plant = Plant::new(&params, config.physics_dt())?;
         let reference = match &config.reference {
@@ -358,6 +421,10 @@ impl ForceEnv {
             ReferenceSpec::Multisine { .. } => Reference::Constant(0.0),
         };
         Ok(Self {
+            base,
+            base_next: 0.0,
+            scratch: vec![0.0; config.plain_observation_dim()],
+            layout: ObservationLayout::new(&config),
             encoder: Encoder::new(&params, 0.0),
             latency: DelayLine::new(0, 0.0),
             period: params.gait_period,
@@ -480,7 +547,11 @@ impl ForceEnv {
         self.info.reward_rate = 0.0;
         self.info.reward_safety = 0.0;
         self.refresh_reference();
+        if let Some(base) = self.base.as_mut() {
+            base.reset();
+        }
         self.write_obs(obs);
+        self.observe_base(obs);
         Ok(())
     }
 
@@ -511,6 +582,7 @@ impl ForceEnv {
         check_range("action", action, -1.0, 1.0)?;
         self.progress = Progress {
             action,
+            applied: self.command_fraction(action),
             tracking: 0.0,
             periods: 0,
             terminated: false,
@@ -528,7 +600,8 @@ impl ForceEnv {
     #[inline]
     pub(crate) fn begin_period(&mut self) -> f64 {
         self.set_bend();
-        self.latency.push(self.progress.action * RATED_SPEED)
+        let fraction = self.command_fraction(self.progress.action);
+        self.latency.push(fraction * RATED_SPEED)
     }
 
     /// One physics step of the plant (for lockstep batches).
@@ -557,15 +630,67 @@ impl ForceEnv {
         if self.info.force > self.config.safety_force {
             self.progress.terminated = true;
         }
+        if self.base.is_some() && self.period_pending() {
+            // The base controller runs every control period; at the step's end it reads the
+            // observation itself (in `finish_step`).
+            let mut scratch = std::mem::take(&mut self.scratch);
+            self.write_obs(&mut scratch);
+            self.base_next = self.base_action(&scratch);
+            self.scratch = scratch;
+        }
+    }
+
+    /// The command fraction for the agent's action `a`: `a` itself, or in a residual
+    /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled).
+    #[inline]
+    fn command_fraction(&self, a: f64) -> f64 {
+        match &self.config.residual {
+            None => a,
+            Some(r) => {
+                let total = self.base_next + r.scale * a;
+                if r.clip {
+                    total.clamp(-1.0, 1.0)
+                } else {
+                    total
+                }
+            }
+        }
+    }
+
+    /// The base controller's action for an observation, rounded to `f32` as a policy's would be.
+    fn base_action(&mut self, obs: &[f32]) -> f64 {
+        let m = self.layout.decode(obs);
+        match self.base.as_mut() {
+            Some(base) => base.action(&m) as f32 as f64,
+            None => 0.0,
+        }
+    }
+
+    /// In a residual environment: runs the base controller on the observation just written
+    /// and, when observed, appends its command.
+    fn observe_base(&mut self, obs: &mut [f32]) {
+        if self.base.is_none() {
+            return;
+        }
+        self.base_next = self.base_action(obs);
+        if self.config.observes_base() {
+            obs[self.config.plain_observation_dim()] = self.base_next as f32;
+        }
+    }
+
+    /// The base command the next control period will use (fraction of the rated speed).
+    pub fn base_command(&self) -> f64 {
+        self.base_next
     }
 
     /// Last phase of [`ForceEnv::step`]: rewards, episode end, observation.
     pub(crate) fn finish_step(&mut self, obs: &mut [f32]) -> StepOutcome {
         let Progress {
-            action,
+            applied: action,
             tracking,
             periods,
             terminated,
+            ..
         } = self.progress;
         let tracking = tracking / periods as f64;
         let da = action - self.last_action;
@@ -583,6 +708,7 @@ impl ForceEnv {
         self.info.reward_rate = rate;
         self.info.reward_safety = safety;
         self.write_obs(obs);
+        self.observe_base(obs);
         StepOutcome {
             reward: tracking + rate + safety,
             terminated,
@@ -677,5 +803,16 @@ impl ForceEnv {
         obs[i + 2] = (info.command / RATED_SPEED) as f32;
         obs[i + 3] = phase_sin as f32;
         obs[i + 4] = phase_cos as f32;
+    }
+}
+
+impl std::fmt::Debug for ForceEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ForceEnv")
+            .field("config", &self.config)
+            .field("params", &self.params)
+            .field("time", &self.time)
+            .field("steps", &self.steps)
+            .finish_non_exhaustive()
     }
 }

@@ -235,3 +235,42 @@ fn presets_track_the_nominal_knee_in_the_papers_order() {
     println!("RMSE: PD {pd:.2} N, FFPD {ffpd:.2} N, DOB+FFPD {dob_ffpd:.2} N");
     assert!(dob_ffpd < ffpd && ffpd < pd);
 }
+
+#[test]
+fn zero_residual_reproduces_the_base_policy_bit_for_bit() {
+    use exo_core::control::ObservationLayout;
+    use exo_core::env::{ForceEnv, Residual};
+    use exo_core::randomize::Randomization;
+    let mut plain = EnvConfig::default();
+    plain.randomization = Randomization::training();
+    plain.episode_seconds = Some(0.4);
+    let residual = EnvConfig {
+        residual: Some(Residual::default()),
+        ..plain.clone()
+    };
+    let mut a = ForceEnv::new(plain.clone()).unwrap();
+    let mut b = ForceEnv::new(residual.clone()).unwrap();
+    let mut policy = exo_core::control::preset::build("dob_ffpd", plain.control_dt, &[]).unwrap();
+    let layout = ObservationLayout::new(&plain);
+    let (mut oa, mut ob) = (
+        vec![0.0f32; plain.observation_dim()],
+        vec![0.0f32; residual.observation_dim()],
+    );
+    a.reset(Some(5), &[], &mut oa).unwrap();
+    b.reset(Some(5), &[], &mut ob).unwrap();
+    policy.reset();
+    let dim = plain.observation_dim();
+    for step in 0..2000 {
+        assert_eq!(&oa[..], &ob[..dim], "step {step}");
+        let action = policy.action(&layout.decode(&oa)) as f32 as f64;
+        assert_eq!(ob[dim] as f64, action, "observed base command, step {step}");
+        let ra = a.step(action, &mut oa).unwrap();
+        let rb = b.step(0.0, &mut ob).unwrap();
+        assert_eq!(ra, rb, "step {step}");
+        if ra.terminated || ra.truncated {
+            a.reset(None, &[], &mut oa).unwrap();
+            b.reset(None, &[], &mut ob).unwrap();
+            policy.reset();
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Conversion of Python values (dicts, strings, sequences) into core types, with errors that
 //! name the offending key.
 
-use exo_core::env::{EnvConfig, Pretension, ReferenceSpec};
+use exo_core::env::{EnvConfig, Pretension, ReferenceSpec, Residual};
 use exo_core::params::{param_index, PlantParams};
 use exo_core::randomize::{Distribution, Randomization, Range};
 use exo_core::reference::{Peak, Reference, GAIT_PERIOD};
@@ -388,6 +388,45 @@ pub fn pretension(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Pretension>
     Ok(Some(p))
 }
 
+/// `residual`: `None` (the plain environment) or a dict with `base` (a preset name),
+/// `settings` (a dict of the preset's settings), `scale` (α), `observe_base`, `clip`.
+pub fn residual(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Residual>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(None);
+    };
+    let d = dict(obj, "residual")?;
+    let mut r = Residual::default();
+    for (k, v) in d.iter() {
+        let k = key(&k, "residual")?;
+        match k.as_str() {
+            "base" => {
+                r.base = v
+                    .extract::<String>()
+                    .map_err(|_| PyValueError::new_err("base must be a preset name (str)"))?
+            }
+            "settings" => {
+                let s = dict(&v, "base_settings")?;
+                r.settings = settings_list(Some(&s))?;
+            }
+            "scale" => r.scale = number(&v, "residual_scale")?,
+            "observe_base" => r.observe_base = flag(&v, "observe_base")?,
+            "clip" => r.clip = flag(&v, "clip_command")?,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown key `{other}` in residual; allowed: base, settings, scale, observe_base, clip"
+                )))
+            }
+        }
+    }
+    Ok(Some(r))
+}
+
+fn flag(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<bool> {
+    obj.cast::<PyBool>().map(|b| b.is_true()).map_err(|_| {
+        PyValueError::new_err(format!("{name} must be a bool, got {}", type_name(obj)))
+    })
+}
+
 /// Keyword arguments of the environment, as received from Python.
 pub struct EnvKwargs<'a, 'py> {
     pub params: Option<&'a Bound<'py, PyAny>>,
@@ -404,6 +443,7 @@ pub struct EnvKwargs<'a, 'py> {
     pub termination_penalty: f64,
     pub preview: Option<&'a Bound<'py, PyAny>>,
     pub pretension: Option<&'a Bound<'py, PyAny>>,
+    pub residual: Option<&'a Bound<'py, PyAny>>,
 }
 
 fn whole(name: &str, value: i64, min: i64, max: i64) -> PyResult<u32> {
@@ -440,6 +480,7 @@ impl EnvKwargs<'_, '_> {
             reference: reference(self.reference)?,
             params: params(self.params)?,
             randomization: randomization(self.randomize)?,
+            residual: residual(self.residual)?,
         };
         config.validate().map_err(to_py)?;
         Ok(config)

@@ -77,6 +77,7 @@ impl CoreEnv {
         termination_penalty = 100.0,
         preview = None,
         pretension = None,
+        residual = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -94,6 +95,7 @@ impl CoreEnv {
         termination_penalty: f64,
         preview: Option<&Bound<'_, PyAny>>,
         pretension: Option<&Bound<'_, PyAny>>,
+        residual: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let config = EnvKwargs {
             params,
@@ -110,6 +112,7 @@ impl CoreEnv {
             termination_penalty,
             preview,
             pretension,
+            residual,
         }
         .build()?;
         let obs = vec![0.0; config.observation_dim()];
@@ -275,6 +278,13 @@ impl CoreEnv {
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         params_dict(py, self.env.params())
+    }
+
+    /// The base command of the next control period (residual environments), fraction of the
+    /// rated speed.
+    #[getter]
+    fn base_command(&self) -> f64 {
+        self.env.base_command()
     }
 
     /// Agent steps taken in this episode.

@@ -25,7 +25,7 @@ use crate::error::{check_range, Error, Result};
 pub const PRESETS: &[&str] = &["p", "pd", "pid_pid", "ffpd", "dob_ffpd", "open_loop"];
 
 const P: &[(&str, f64)] = &[("kp", 0.431)];
-const PD: &[(&str, f64)] = &[("kp", 0.522), ("kd", 0.00446), ("tau_d", 0.001)];
+const PD: &[(&str, f64)] = &[("kp", 0.431), ("kd", 0.00446), ("tau_d", 0.001)];
 const PID_PID: &[(&str, f64)] = &[
     ("kp", 0.267),
     ("ki", 0.0),
@@ -48,9 +48,9 @@ const FFPD: &[(&str, f64)] = &[
 ];
 /// The DOB+FFPD preset's own poles and derivative filter (tuned with the DOB in the loop).
 const DOB_FFPD: &[(&str, f64)] = &[
-    ("pole1", 1.35),
-    ("pole2", 98.375),
-    ("pole3", 98.375),
+    ("pole1", 1.05),
+    ("pole2", 98.525),
+    ("pole3", 98.525),
     ("pole_imag", 139.0),
     ("tau_d", 0.004),
     ("feedforward", 1.0),

@@ -1,0 +1,90 @@
+"""The residual environment BowdenForceResidual-v0: zero residual is the base policy bit for
+bit, single and batched; options and errors."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from baselines import make_policy
+from exo_env import BowdenForceResidualEnv
+from exo_env.sb3 import RustVecEnv
+
+PLAIN, RESIDUAL = "exo_env/BowdenForce-v0", "exo_env/BowdenForceResidual-v0"
+KWARGS = {"randomize": True, "episode_seconds": 0.3}
+
+
+def test_zero_residual_reproduces_dob_ffpd_bit_for_bit():
+    plain, residual = gym.make(PLAIN, **KWARGS), gym.make(RESIDUAL, **KWARGS)
+    policy = make_policy("dob_ffpd", plain)
+    op, _ = plain.reset(seed=7)
+    orr, _ = residual.reset(seed=7)
+    start = True
+    for _ in range(1200):  # four episodes
+        action, _ = policy.predict(op, episode_start=start)
+        start = False
+        assert orr[-1] == action[0]  # the observed base command is the policy's action
+        op, rp, tp, trp, _ = plain.step(action)
+        orr, rr, tr, trr, _ = residual.step(np.zeros(1, dtype=np.float32))
+        np.testing.assert_array_equal(op, orr[:-1])
+        assert (rp, tp, trp) == (rr, tr, trr)
+        if tp or trp:
+            op, _ = plain.reset()
+            orr, _ = residual.reset()
+            start = True
+
+
+def test_zero_residual_reproduces_dob_ffpd_batched():
+    n = 5
+    plain = RustVecEnv(PLAIN, num_envs=n, seed=2, **KWARGS)
+    residual = RustVecEnv(RESIDUAL, num_envs=n, seed=2, **KWARGS)
+    policy = make_policy("dob_ffpd", plain)
+    op, orr = plain.reset(), residual.reset()
+    starts = np.ones(n, dtype=bool)
+    for _ in range(700):
+        actions, _ = policy.predict(op, episode_start=starts)
+        op, rp, dp, _ = plain.step(actions)
+        orr, rr, dr, _ = residual.step(np.zeros((n, 1), dtype=np.float32))
+        np.testing.assert_array_equal(op, orr[:, :-1])
+        np.testing.assert_array_equal(rp, rr)
+        np.testing.assert_array_equal(dp, dr)
+        starts = dp
+
+
+def test_residual_env_passes_the_env_checker():
+    env = gym.make(RESIDUAL, randomize=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+def test_the_residual_moves_the_command_by_alpha():
+    env = BowdenForceResidualEnv(residual_scale=0.5, pretension=False)
+    env.reset(seed=0)
+    base = env.base_command
+    _, _, _, _, info = env.step(np.full(1, 0.4, dtype=np.float32))
+    a = float(np.float32(0.4))
+    assert info["command"] == pytest.approx((base + 0.5 * a) * 26.179938779914941, rel=1e-12)
+    clipped = BowdenForceResidualEnv(residual_scale=2.0, pretension=False)
+    clipped.reset(seed=0)
+    _, _, _, _, info = clipped.step(np.ones(1, dtype=np.float32))
+    assert info["command"] == pytest.approx(26.179938779914941)  # clipped to the servo's range
+
+
+def test_options_and_errors():
+    env = BowdenForceResidualEnv(base="pd", observe_base=False)
+    assert env.observation_space.shape == (13,)
+    with pytest.raises(ValueError, match="lqr"):
+        BowdenForceResidualEnv(base="lqr")
+    with pytest.raises(ValueError, match="residual_scale"):
+        BowdenForceResidualEnv(residual_scale=-1.0)
+    with pytest.raises(ValueError, match="kp"):
+        BowdenForceResidualEnv(base="p", base_settings={"kp": -1.0})
+    with pytest.raises(ValueError, match="observe_base"):
+        BowdenForceResidualEnv(observe_base="yes")
+    with pytest.raises(ValueError, match="residual_scale"):
+        gym.make(PLAIN, residual_scale=0.1)
