@@ -44,6 +44,7 @@ class CoreEnv:
         termination_penalty: float = 100.0,
         preview: Sequence[float] | None = None,
         pretension: bool | Mapping[str, float] | None = None,
+        residual: Mapping[str, Any] | None = None,
     ) -> CoreEnv: ...
     def reset(
         self, seed: int | None = None, params: Mapping[str, float] | None = None
@@ -68,6 +69,8 @@ class CoreEnv:
     def period(self) -> float: ...
     @property
     def params(self) -> dict[str, float]: ...
+    @property
+    def base_command(self) -> float: ...
     @property
     def steps(self) -> int: ...
 

@@ -119,10 +119,10 @@ class RustVecEnv(VecEnv):
                 if info:
                     infos[i] = {}
         dones = b.terminated | b.truncated
-        for i in np.flatnonzero(dones):
-            infos[i] = {
-                "terminal_observation": b.final_obs[i].copy(),
-                "TimeLimit.truncated": bool(b.truncated[i] and not b.terminated[i]),
+        for k in np.flatnonzero(dones).tolist():
+            infos[k] = {
+                "terminal_observation": b.final_obs[k].copy(),
+                "TimeLimit.truncated": bool(b.truncated[k] and not b.terminated[k]),
             }
         return b.obs.copy(), b.rewards.astype(np.float32), dones, list(infos)
 
