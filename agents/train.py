@@ -1,0 +1,286 @@
+"""Trains an SB3 agent (PPO, SAC or TD3) on a BowdenForce environment.
+
+    python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed 0
+    exo-train --algo sac --env exo_env/BowdenForce-v0 --seed 1 --timesteps 50000
+    python -m agents.train --resume runs/<run>/checkpoints/rl_model_40000_steps.zip
+
+Hyperparameters come from ``agents/hyperparams/{algo}.yml`` keyed by env id (``--set key=value``
+overrides one, the value parsed as YAML). Training runs on a batched ``RustVecEnv`` under
+``VecMonitor`` (and ``VecNormalize`` where the config asks for it). An evaluation callback
+runs on held-out validation conditions — randomised episodes whose seeds (from 10⁹ up) never
+occur in training (training environment ``i`` of seed ``s`` starts from ``s·10⁴ + i``) — and
+keeps the best model; ``agents.evaluate`` tests on another held-out set (seeds from 2·10⁹).
+Checkpoints (with replay buffer and normaliser statistics), tensorboard logs, a progress bar,
+and the resolved config next to the model; ``--resume`` continues a checkpoint with its step
+count.
+
+Residual-learning practice (Silver et al. 2018, "Residual Policy Learning"): with
+``zero_init_actor`` the actor's last layer starts at zero, so a residual agent starts exactly at
+its base controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
+ALGOS = ("ppo", "sac", "td3")
+#: First seed of the validation conditions of the evaluation callback (model selection).
+EVAL_SEED = 1_000_000_000
+#: First seed of the test conditions of ``agents.evaluate``; neither set occurs in training.
+TEST_SEED = 2_000_000_000
+TRAIN_SEED_STRIDE = 10_000
+
+
+def load_hyperparams(algo: str, env_id: str, overrides: list[str] | None = None) -> dict[str, Any]:
+    """The config of ``env_id`` in ``{algo}.yml`` with ``key=value`` overrides (YAML values)."""
+    path = HYPERPARAMS / f"{algo}.yml"
+    with path.open() as f:
+        table = yaml.safe_load(f)
+    if env_id not in table:
+        raise SystemExit(
+            f"error: {path} has no entry for env id {env_id!r}; entries: {sorted(table)}"
+        )
+    config = dict(table[env_id])
+    for item in overrides or []:
+        if "=" not in item:
+            raise SystemExit(f"error: --set expects key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        config[key] = yaml.safe_load(value)
+    return config
+
+
+def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]):
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from exo_env.sb3 import RustVecEnv
+
+    return VecMonitor(RustVecEnv(env_id, num_envs=n_envs, seed=seed, **env_kwargs))
+
+
+def zero_init_actor(model) -> None:
+    """Zeroes the actor's last layer so that the initial residual is exactly zero."""
+    import torch
+
+    policy = model.policy
+    if hasattr(policy, "action_net"):  # PPO
+        layer = policy.action_net
+    elif hasattr(policy, "actor") and hasattr(policy.actor, "mu"):
+        mu = policy.actor.mu
+        layer = (
+            mu
+            if isinstance(mu, torch.nn.Linear)
+            else [m for m in mu if isinstance(m, torch.nn.Linear)][-1]
+        )
+    else:
+        raise ValueError(f"cannot find the actor's last layer of {type(policy).__name__}")
+    with torch.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()
+    if hasattr(policy, "actor_target"):  # TD3: the target starts equal to the actor
+        policy.actor_target.load_state_dict(policy.actor.state_dict())
+
+
+ALGO_KEYS = {
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "zero_init_actor",
+    "env_kwargs",
+    "action_noise_std",
+}
+
+
+def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: str | None):
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    kwargs = {k: v for k, v in config.items() if k not in ALGO_KEYS}
+    if algo == "td3" and config.get("action_noise_std"):
+        n = env.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(
+            np.zeros(n), config["action_noise_std"] * np.ones(n)
+        )
+    model = cls(
+        config["policy"],
+        env,
+        seed=seed,
+        tensorboard_log=tensorboard,
+        device="cpu",
+        verbose=0,
+        **kwargs,
+    )
+    if config.get("zero_init_actor"):
+        zero_init_actor(model)
+    return model
+
+
+def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(args.threads)
+    resume = Path(args.resume) if args.resume else None
+    if resume is not None:
+        out = resume.parent.parent
+        saved = yaml.safe_load((out / "config.yml").read_text())
+        algo, env_id, seed = saved["algo"], saved["env_id"], saved["seed"]
+        config = saved["hyperparams"]
+        previous_wall = float(saved.get("wall_time_s", 0.0))
+    else:
+        previous_wall = 0.0
+        algo, env_id, seed = args.algo, args.env, args.seed
+        config = load_hyperparams(algo, env_id, args.set)
+        if args.timesteps is not None:
+            config["n_timesteps"] = args.timesteps
+        if args.n_envs is not None:
+            config["n_envs"] = args.n_envs
+        name = f"{algo}_{env_id.split('/')[-1]}_s{seed}"
+        out = Path(args.out) if args.out else Path("runs") / name
+    out.mkdir(parents=True, exist_ok=True)
+    n_envs = int(config["n_envs"])
+    env_kwargs = dict(config.get("env_kwargs") or {})
+    env = make_env(env_id, n_envs, seed * TRAIN_SEED_STRIDE, env_kwargs)
+    eval_env = make_env(env_id, min(n_envs, args.eval_episodes), EVAL_SEED, env_kwargs)
+    if config.get("normalize"):
+        env = VecNormalize(env, gamma=config.get("gamma", 0.99))
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    if resume is not None:
+        if config.get("normalize"):
+            stats = _sibling(resume, "vecnormalize")
+            env = VecNormalize.load(str(stats), env.venv)
+        model = cls.load(resume, env=env, device="cpu")
+        buffer = _sibling(resume, "replay_buffer")
+        if hasattr(model, "load_replay_buffer") and buffer.exists():
+            model.load_replay_buffer(buffer)
+        print(f"resuming {resume} at {model.num_timesteps} steps")
+    else:
+        model = build_model(algo, config, env, seed, str(out / "tensorboard"))
+    total = int(config["n_timesteps"])
+    every = max(args.eval_freq // n_envs, 1)
+    callbacks = CallbackList(
+        [
+            CheckpointCallback(
+                save_freq=max(args.checkpoint_freq // n_envs, 1),
+                save_path=str(out / "checkpoints"),
+                save_replay_buffer=algo != "ppo",
+                save_vecnormalize=bool(config.get("normalize")),
+            ),
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=args.eval_episodes,
+                eval_freq=every,
+                best_model_save_path=str(out),
+                log_path=str(out / "eval"),
+                deterministic=True,
+                verbose=0,
+            ),
+        ]
+    )
+    resolved = {
+        "algo": algo,
+        "env_id": env_id,
+        "seed": seed,
+        "hyperparams": config,
+        "command": " ".join(["python -m agents.train", *(argv_used or [])]),
+        "train_seeds": f"env i starts from seed {seed * TRAIN_SEED_STRIDE} + i",
+        "eval_seeds": f"held-out: env i starts from seed {EVAL_SEED} + i",
+        "versions": _versions(),
+    }
+    (out / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    start = time.perf_counter()
+    remaining = max(total - model.num_timesteps, 0)
+    model.learn(
+        total_timesteps=remaining,
+        callback=callbacks,
+        progress_bar=not args.no_progress,
+        reset_num_timesteps=resume is None,
+        tb_log_name=algo,
+    )
+    wall = time.perf_counter() - start
+    model.save(out / "model.zip")
+    if config.get("normalize"):
+        env.save(str(out / "vecnormalize.pkl"))
+    resolved["wall_time_s"] = round(wall + previous_wall, 1)
+    resolved["timesteps"] = int(model.num_timesteps)
+    (out / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    print(
+        json.dumps(
+            {
+                "model": str(out / "model.zip"),
+                "timesteps": model.num_timesteps,
+                "wall_s": round(wall, 1),
+            }
+        )
+    )
+    return out / "model.zip"
+
+
+def _sibling(checkpoint: Path, kind: str) -> Path:
+    """The replay buffer or normaliser saved with a CheckpointCallback checkpoint."""
+    steps = checkpoint.stem.split("_")[-2]
+    prefix = checkpoint.stem.rsplit("_", 2)[0]
+    suffix = "pkl"
+    return checkpoint.with_name(f"{prefix}_{kind}_{steps}_steps.{suffix}")
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import exo_env
+
+    versions = {
+        "exo_env": exo_env.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "python": platform.python_version(),
+    }
+    return {k: str(v) for k, v in versions.items()}
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="exo-train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument("--env", default="exo_env/BowdenForceResidual-v0", help="environment id")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--timesteps", type=int, help="override n_timesteps")
+    p.add_argument("--n-envs", type=int, help="override n_envs")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a hyperparameter")
+    p.add_argument("--out", help="output folder (default runs/<algo>_<env>_s<seed>)")
+    p.add_argument("--resume", help="checkpoint .zip to continue from")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=8)
+    p.add_argument(
+        "--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints"
+    )
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    if args.seed < 0 or args.seed * TRAIN_SEED_STRIDE >= EVAL_SEED:
+        parser().error(f"--seed must be in [0, {EVAL_SEED // TRAIN_SEED_STRIDE}), got {args.seed}")
+    train(args, sys.argv[1:] if argv is None else argv)
+
+
+if __name__ == "__main__":
+    main()

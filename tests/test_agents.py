@@ -1,0 +1,88 @@
+"""Training, saving, reloading, resuming and evaluating SB3 agents (tiny budgets)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from agents import evaluate, train
+
+ENV = "exo_env/BowdenForceResidual-v0"
+
+
+#: Tiny budgets: a few thousand steps, small batches.
+SETTINGS = {
+    "ppo": ["n_steps=256", "batch_size=128"],
+    "sac": ["learning_starts=256", "batch_size=128"],
+    "td3": ["learning_starts=256", "batch_size=128"],
+}
+
+
+def run_train(tmp_path, algo):
+    out = tmp_path / algo
+    args = ["--algo", algo, "--env", ENV, "--seed", "1", "--timesteps", "2048", "--n-envs", "4"]
+    for item in SETTINGS[algo]:
+        args += ["--set", item]
+    args += ["--eval-freq", "1024", "--eval-episodes", "2", "--checkpoint-freq", "1024"]
+    train.main([*args, "--out", str(out), "--no-progress"])
+    return out
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_each_algorithm_trains_saves_reloads_and_predicts(tmp_path, algo):
+    out = run_train(tmp_path, algo)
+    config = yaml.safe_load((out / "config.yml").read_text())
+    assert config["algo"] == algo and config["env_id"] == ENV and config["timesteps"] >= 2048
+    assert (out / "best_model.zip").is_file() and (out / "checkpoints").is_dir()
+    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
+    assert env_id == ENV
+    obs = np.zeros((3, 14), dtype=np.float32)
+    actions, _ = policy.predict(obs, deterministic=True)
+    assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
+    result = evaluate.evaluate(policy, env_id, kwargs, episodes=2, nominal=True)
+    assert np.isfinite(result["rmse"]["mean"])
+
+
+def test_zero_initialised_actor_starts_at_the_base_controller(tmp_path):
+    from stable_baselines3 import PPO
+
+    from exo_env.sb3 import RustVecEnv
+
+    config = train.load_hyperparams("ppo", ENV)
+    config["batch_size"] = 512
+    env = train.make_env(ENV, 2, 0, config["env_kwargs"])
+    model = train.build_model("ppo", config, env, 0, None)
+    assert isinstance(model, PPO)
+    obs = RustVecEnv(ENV, num_envs=2, seed=3).reset()
+    actions, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actions, 0.0)
+
+
+def test_resume_continues_the_step_count(tmp_path):
+    out = run_train(tmp_path, "sac")
+    checkpoint = out / "checkpoints" / "rl_model_1024_steps.zip"
+    assert checkpoint.is_file()
+    train.main(["--resume", str(checkpoint), "--no-progress", "--eval-episodes", "2"])
+    config = yaml.safe_load((out / "config.yml").read_text())
+    assert config["timesteps"] == 2048  # continued from 1024, not restarted
+
+
+def test_a_model_for_one_env_id_given_to_another_is_a_clear_error(tmp_path):
+    out = run_train(tmp_path, "ppo")
+    with pytest.raises(SystemExit, match="trained on 'exo_env/BowdenForceResidual-v0'"):
+        evaluate.load_policy(str(out / "model.zip"), "exo_env/BowdenForce-v0")
+    with pytest.raises(SystemExit, match="does not exist"):
+        evaluate.load_policy(str(tmp_path / "missing.zip"), None)
+
+
+def test_bad_cli_arguments_are_usage_errors():
+    res = subprocess.run(
+        [sys.executable, "-m", "agents.train", "--algo", "dqn"], capture_output=True, text=True
+    )
+    assert res.returncode == 2 and "invalid choice" in res.stderr
+    with pytest.raises(SystemExit, match="no entry for env id"):
+        train.load_hyperparams("ppo", "CartPole-v1")
