@@ -90,6 +90,41 @@ def zero_init_actor(model) -> None:
         policy.actor_target.load_state_dict(policy.actor.state_dict())
 
 
+def with_warmup(cls):
+    """An off-policy algorithm whose actions are held at zero for ``warmup_steps``.
+
+    In a residual environment a zero action is the base controller, so the critic first learns
+    the values of the base controller's behaviour (it trains from ``learning_starts`` on, and the
+    buffer holds the zero actions actually applied) before the residual acts.
+    """
+
+    class Warmup(cls):  # type: ignore[misc, valid-type]
+        warmup_steps = 0
+
+        def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+            if self.num_timesteps < self.warmup_steps:
+                zeros = np.zeros((n_envs, *self.action_space.shape), dtype=np.float32)
+                return zeros, zeros
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+
+        def train(self, gradient_steps, batch_size=64):
+            if self.num_timesteps >= self.warmup_steps:
+                return super().train(gradient_steps, batch_size)
+            # Critic only: the actor (and its target) leave the update as they entered it.
+            import copy
+
+            held = [copy.deepcopy(m.state_dict()) for m in self._actor_modules()]
+            super().train(gradient_steps, batch_size)
+            for module, state in zip(self._actor_modules(), held, strict=True):
+                module.load_state_dict(state)
+
+        def _actor_modules(self):
+            return [m for m in (self.actor, getattr(self, "actor_target", None)) if m is not None]
+
+    Warmup.__name__ = cls.__name__
+    return Warmup
+
+
 ALGO_KEYS = {
     "n_envs",
     "n_timesteps",
@@ -98,6 +133,7 @@ ALGO_KEYS = {
     "zero_init_actor",
     "env_kwargs",
     "action_noise_std",
+    "critic_warmup",
 }
 
 
@@ -106,6 +142,12 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
     from stable_baselines3.common.noise import NormalActionNoise
 
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    warmup = int(config.get("critic_warmup") or 0)
+    if warmup:
+        if algo == "ppo":
+            raise SystemExit("error: critic_warmup applies to the off-policy algorithms (sac, td3)")
+        cls = with_warmup(cls)
+        cls.warmup_steps = warmup
     kwargs = {k: v for k, v in config.items() if k not in ALGO_KEYS}
     if algo == "td3" and config.get("action_noise_std"):
         n = env.action_space.shape[0]

@@ -86,3 +86,24 @@ def test_bad_cli_arguments_are_usage_errors():
     assert res.returncode == 2 and "invalid choice" in res.stderr
     with pytest.raises(SystemExit, match="no entry for env id"):
         train.load_hyperparams("ppo", "CartPole-v1")
+
+
+def test_critic_warmup_holds_the_residual_at_zero():
+    config = train.load_hyperparams("td3", ENV)
+    config.update({"critic_warmup": 1000, "learning_starts": 100, "batch_size": 64})
+    env = train.make_env(ENV, 2, 0, config["env_kwargs"])
+    model = train.build_model("td3", config, env, 0, None)
+    actor = {k: v.clone() for k, v in model.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in model.critic.state_dict().items()}
+    model.learn(total_timesteps=600)
+    assert any((v != critic[k]).any() for k, v in model.critic.state_dict().items())
+    # Still within the warm-up: the buffer holds the zero actions actually applied, the critic
+    # has trained since step 100, and the actor has not moved.
+    assert model.replay_buffer.pos >= 300
+    np.testing.assert_array_equal(model.replay_buffer.actions[: model.replay_buffer.pos], 0.0)
+    for key, value in model.actor.state_dict().items():
+        assert (value == actor[key]).all(), key  # the actor did not move while the critic learned
+    with pytest.raises(SystemExit, match="off-policy"):
+        train.build_model(
+            "ppo", {**train.load_hyperparams("ppo", ENV), "critic_warmup": 10}, env, 0, None
+        )

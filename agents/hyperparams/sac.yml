@@ -5,6 +5,7 @@ exo_env/BowdenForceResidual-v0:
   policy: MlpPolicy
   normalize: false
   zero_init_actor: true
+  critic_warmup: 5000         # actions held at zero (the base controller) while the critic learns
   env_kwargs:
     randomize: true
     residual_scale: 0.2

@@ -5,6 +5,7 @@ exo_env/BowdenForceResidual-v0:
   policy: MlpPolicy
   normalize: false
   zero_init_actor: true
+  critic_warmup: 5000         # actions held at zero (the base controller) while the critic learns
   action_noise_std: 0.05      # Gaussian exploration noise on the residual
   env_kwargs:
     randomize: true
