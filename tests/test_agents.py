@@ -107,3 +107,15 @@ def test_critic_warmup_holds_the_residual_at_zero():
         train.build_model(
             "ppo", {**train.load_hyperparams("ppo", ENV), "critic_warmup": 10}, env, 0, None
         )
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+def test_pretrained_agents_load_and_evaluate_on_the_test_set(name):
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / name
+    for file in ("model.zip", "config.yml", "README.md", "training_curve.png", "results.json"):
+        assert (folder / file).is_file(), file
+    policy, env_id, kwargs = evaluate.load_policy(str(folder / "model.zip"), None)
+    result = evaluate.evaluate(policy, env_id, kwargs, episodes=4, nominal=False)
+    assert np.isfinite(result["rmse"]["mean"]) and result["rmse"]["mean"] < 100.0

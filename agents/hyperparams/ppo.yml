@@ -1,13 +1,13 @@
 # PPO hyperparameters keyed by environment id (read with yaml.safe_load; no code is evaluated).
 exo_env/BowdenForceResidual-v0:
   n_envs: 16
-  n_timesteps: 300000
+  n_timesteps: 3000000        # about 3 minutes on 2 cores
   policy: MlpPolicy
   normalize: false            # observations are already O(1) by construction
   zero_init_actor: true       # start exactly at the base controller (Silver et al. 2018)
   env_kwargs:
     randomize: true
-    residual_scale: 0.2
+    residual_scale: 0.5       # α = 0.2: 10.9 N after 300k steps; α = 0.5: 10.0 N at 1M, 7.8 N at 3M
   learning_rate: 3.0e-4
   n_steps: 256
   batch_size: 1024
@@ -22,7 +22,7 @@ exo_env/BowdenForceResidual-v0:
 
 exo_env/BowdenForce-v0:
   n_envs: 16
-  n_timesteps: 300000
+  n_timesteps: 3000000
   policy: MlpPolicy
   normalize: false
   zero_init_actor: false

@@ -1,0 +1,37 @@
+algo: ppo
+env_id: exo_env/BowdenForceResidual-v0
+seed: 0
+hyperparams:
+  n_envs: 16
+  n_timesteps: 3000000
+  policy: MlpPolicy
+  normalize: false
+  zero_init_actor: true
+  env_kwargs:
+    randomize: true
+    residual_scale: 0.5
+  learning_rate: 0.0003
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch:
+    - 64
+    - 64
+    log_std_init: -2.0
+command: python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed
+  0 --no-progress
+train_seeds: env i starts from seed 0 + i
+eval_seeds: 'held-out: env i starts from seed 1000000000 + i'
+versions:
+  exo_env: 0.1.0
+  stable_baselines3: 2.9.2
+  torch: 2.15.0+cu132
+  gymnasium: 1.4.0
+  python: 3.11.7
+wall_time_s: 243.0
+timesteps: 3002368
