@@ -10,7 +10,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::control::filters::{lag_power, poly_mul, Iir, TransferFunction};
+use crate::control::filters::{lag_power, Iir, TransferFunction};
 use crate::error::{check_range, Error, Result};
 
 /// The identified loop.
@@ -200,14 +200,6 @@ pub fn identify_velocity_loop(
             "no stable second-order model fits the data (is the command exciting the loop?)",
         )
     })
-}
-
-/// `g / (s² + b s + c)` as a transfer function (for comparing identified models).
-pub fn second_order(g: f64, b: f64, c: f64) -> TransferFunction {
-    TransferFunction {
-        num: poly_mul(&[g], &[1.0]),
-        den: vec![c, b, 1.0],
-    }
 }
 
 #[cfg(test)]
