@@ -1,10 +1,18 @@
 //! Stepping allocates nothing: a counting global allocator watches 10,000 steps.
+//!
+//! Only allocations made by the stepping thread while it steps are counted (the test harness's
+//! own threads may allocate at any time).
 
 use exo_core::env::{EnvConfig, ForceEnv, ReferenceSpec};
 use exo_core::randomize::Randomization;
 use exo_core::reference::Reference;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+thread_local! {
+    static WATCHED: Cell<bool> = const { Cell::new(false) };
+}
 
 struct Counting;
 
@@ -12,7 +20,9 @@ static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if WATCHED.with(|w| w.get()) {
+            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        }
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -47,10 +57,12 @@ fn stepping_does_not_allocate() {
         let mut obs = vec![0.0f32; config.observation_dim()];
         env.reset(Some(1), &[], &mut obs).unwrap();
         let before = ALLOCATIONS.load(Ordering::SeqCst);
+        WATCHED.with(|w| w.set(true));
         for k in 0..10_000 {
             let action = 0.4 * (k as f64 * 0.003).sin();
             env.step(action, &mut obs).unwrap();
         }
+        WATCHED.with(|w| w.set(false));
         assert_eq!(
             ALLOCATIONS.load(Ordering::SeqCst),
             before,
