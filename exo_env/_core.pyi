@@ -43,6 +43,7 @@ class CoreEnv:
         safety_force: float = 300.0,
         termination_penalty: float = 100.0,
         preview: Sequence[float] | None = None,
+        observe_travel: bool = False,
         pretension: bool | Mapping[str, float] | None = None,
         residual: Mapping[str, Any] | None = None,
     ) -> CoreEnv: ...

@@ -40,7 +40,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box(-1e6, 1e6, (10 + len(preview),), float32)`` (the phase entries in [-1, 1]), each entry
+    ``Box(-1e6, 1e6, (10 + len(preview) + observe_travel,), float32)`` (the phase entries in
+    [-1, 1]), each entry
     a physical quantity divided by a fixed scale (``env.unwrapped.observation_scales``), named in
     ``env.unwrapped.observation_names``:
 
@@ -53,6 +54,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``tracking_error`` | reference minus reading (N) | 100 |
     | ``speed_measured`` | encoder speed at the output shaft (rad/s) | 26.18 |
     | ``command`` | servo command applied in the last period (rad/s) | 26.18 |
+    | ``travel`` | with ``observe_travel``: encoder output-shaft angle since pre-tension (rad) | 1 |
     | ``phase_sin``, ``phase_cos`` | gait phase ``2π t / period`` | 1 |
 
     ## Rewards
@@ -84,7 +86,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``control_dt`` (1e-3 s), ``physics_substeps`` (10), ``episode_seconds``,
       ``action_repeat`` (1), ``force_scale`` (100 N), ``error_weight`` (1), ``rate_weight``
       (0.01), ``safety_force`` (300 N), ``termination_penalty`` (100), ``preview`` horizons
-      in s ((0.01, 0.05, 0.1)), ``pretension`` (``True``, ``False`` or a dict with
+      in s ((0.01, 0.05, 0.1)), ``observe_travel`` (False; with the force reading the travel
+      tells the episode's stiffness), ``pretension`` (``True``, ``False`` or a dict with
       ``force``, ``speed_rpm``, ``timeout``), ``render_mode`` (``None`` or ``"rgb_array"``).
 
     ``reset(options={"params": {...}})`` fixes parameters for that episode (after randomisation).
@@ -114,6 +117,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         safety_force: float = _DEFAULTS["safety_force"],
         termination_penalty: float = _DEFAULTS["termination_penalty"],
         preview: Sequence[float] = tuple(_DEFAULTS["preview"]),
+        observe_travel: bool = False,
         pretension: bool | Mapping[str, float] = True,
         render_mode: str | None = None,
         _residual: dict[str, Any] | None = None,
@@ -144,6 +148,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
             safety_force=_float("safety_force", safety_force),
             termination_penalty=_float("termination_penalty", termination_penalty),
             preview=list(preview),
+            observe_travel=_bool("observe_travel", observe_travel),
             pretension=pretension,
             residual=_residual,
         )
@@ -153,7 +158,9 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         # The scaled quantities are O(1) in use; the bound only says they are finite.
         high = np.full(self._core.observation_dim, OBSERVATION_BOUND, dtype=np.float32)
-        high[-2:] = 1.0
+        for i, name in enumerate(self.observation_names):
+            if name.startswith("phase_"):
+                high[i] = 1.0
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.max_steps: int = self._core.max_steps
         self.dt: float = self._core.step_seconds
@@ -239,6 +246,7 @@ _KEYWORDS = (
     "safety_force",
     "termination_penalty",
     "preview",
+    "observe_travel",
     "pretension",
     "render_mode",
 )
@@ -291,9 +299,8 @@ class BowdenForceResidualEnv(BowdenForceEnv):
         clip_command: bool = True,
         **kwargs: Any,
     ) -> None:
-        for name, value in (("observe_base", observe_base), ("clip_command", clip_command)):
-            if not isinstance(value, bool):
-                raise ValueError(f"{name} must be a bool, got {value!r}")
+        _bool("observe_base", observe_base)
+        _bool("clip_command", clip_command)
         residual = {
             "base": base,
             "settings": dict(base_settings or {}),
@@ -319,6 +326,12 @@ BowdenForceResidualEnv._KEYWORDS = (
     "observe_base",
     "clip_command",
 )
+
+
+def _bool(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
 
 
 def _float(name: str, value: Any) -> float:

@@ -67,6 +67,28 @@ def test_spaces_and_observation_names():
     assert 0.04 < obs[names.index("force_measured")] < 0.1
 
 
+def test_observed_travel_tells_the_stiffness_and_leaves_the_rest_unchanged():
+    actions = np.full(300, 0.3, dtype=np.float32)
+    plain = rollout(gym.make(ENV_ID, randomize=True), 5, actions)
+    env = gym.make(ENV_ID, randomize=True, observe_travel=True)
+    names = env.unwrapped.observation_names
+    at = names.index("travel")
+    assert names[at - 1] == "command" and names[-2:] == ["phase_sin", "phase_cos"]
+    with_travel = rollout(env, 5, actions)
+    assert with_travel[0][0][at] == 0.0
+    for (o1, r1, f1), (o2, r2, f2) in zip(plain, with_travel, strict=True):
+        np.testing.assert_array_equal(o1, np.delete(o2, at))
+        assert (r1, f1) == (r2, f2)
+    # The same travel loads a stiffer spring harder.
+    ratios = []
+    for k in (5e3, 3e4):
+        env.reset(seed=1, options={"params": {"spring_stiffness": k}})
+        for _ in range(100):
+            obs, *_ = env.step(np.array([0.3], dtype=np.float32))
+        ratios.append(obs[0] / obs[at])
+    assert ratios[1] > 2 * ratios[0] > 0
+
+
 def test_info_carries_the_physical_quantities():
     env = gym.make(ENV_ID)
     _, info = env.reset(seed=1)
@@ -195,6 +217,7 @@ def test_step_before_reset_is_a_clear_error():
         ({"reference": {"name": "knee", "period": -1}}, "period"),
         ({"pretension": {"force": -5}}, "pretension"),
         ({"render_mode": "ansi"}, "render_mode"),
+        ({"observe_travel": 1}, "observe_travel"),
     ],
 )
 @pytest.mark.filterwarnings("ignore:.*render_mode.*:UserWarning")

@@ -29,6 +29,9 @@ pub const FORCE_SCALE: f64 = 100.0;
 /// largest values of the default knee profile.
 pub const DERIVATIVE_SCALES: [f64; 3] = [2.0e3, 1.0e5, 5.0e6];
 
+/// Scale of the observed cable travel (output-shaft radians since the end of pre-tension).
+pub const TRAVEL_SCALE: f64 = 1.0;
+
 /// How the reference of an episode is obtained.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ReferenceSpec {
@@ -159,6 +162,9 @@ pub struct EnvConfig {
     pub termination_penalty: f64,
     /// Horizons of the reference preview (s).
     pub preview: Vec<f64>,
+    /// Whether the observation carries the encoder's output-shaft travel since the end of
+    /// pre-tension (with the force reading it tells the episode's stiffness).
+    pub observe_travel: bool,
     /// Pre-tensioning at reset, or none.
     pub pretension: Option<Pretension>,
     /// The reference profile.
@@ -184,6 +190,7 @@ impl Default for EnvConfig {
             safety_force: 300.0,
             termination_penalty: 100.0,
             preview: vec![0.01, 0.05, 0.1],
+            observe_travel: false,
             pretension: Some(Pretension::default()),
             reference: ReferenceSpec::Fixed(Reference::knee()),
             params: PlantParams::default(),
@@ -281,16 +288,14 @@ impl EnvConfig {
                 .map(|h| format!("force_ref_preview_{}ms", (h * 1000.0).round() as i64)),
         );
         names.extend(
-            [
-                "tracking_error",
-                "speed_measured",
-                "command",
-                "phase_sin",
-                "phase_cos",
-            ]
-            .iter()
-            .map(|s| s.to_string()),
+            ["tracking_error", "speed_measured", "command"]
+                .iter()
+                .map(|s| s.to_string()),
         );
+        if self.observe_travel {
+            names.push("travel".into());
+        }
+        names.extend(["phase_sin".to_string(), "phase_cos".to_string()]);
         if self.observes_base() {
             names.push("base_command".into());
         }
@@ -307,7 +312,11 @@ impl EnvConfig {
             DERIVATIVE_SCALES[2],
         ];
         s.extend(self.preview.iter().map(|_| FORCE_SCALE));
-        s.extend([FORCE_SCALE, RATED_SPEED, RATED_SPEED, 1.0, 1.0]);
+        s.extend([FORCE_SCALE, RATED_SPEED, RATED_SPEED]);
+        if self.observe_travel {
+            s.push(TRAVEL_SCALE);
+        }
+        s.extend([1.0, 1.0]);
         if self.observes_base() {
             s.push(RATED_SPEED);
         }
@@ -321,7 +330,7 @@ impl EnvConfig {
 
     /// Length of the plain environment's part of the observation.
     pub fn plain_observation_dim(&self) -> usize {
-        10 + self.preview.len()
+        10 + self.preview.len() + usize::from(self.observe_travel)
     }
 
     fn observes_base(&self) -> bool {
@@ -391,6 +400,8 @@ pub struct ForceEnv {
     /// sin and cos of the gait phase 2πt/T, advanced by a rotation each control period.
     phase: (f64, f64),
     phase_step: (f64, f64),
+    /// Encoder output angle at the end of pre-tension (origin of the observed travel).
+    travel_origin: f64,
     needs_reset: bool,
 }
 
@@ -443,6 +454,7 @@ impl ForceEnv {
             progress: Progress::default(),
             phase: (0.0, 1.0),
             phase_step: (0.0, 1.0),
+            travel_origin: 0.0,
             needs_reset: true,
         })
     }
@@ -541,6 +553,7 @@ impl ForceEnv {
             self.control_period(0.0);
         }
         self.time = 0.0;
+        self.travel_origin = self.encoder.output_angle();
         self.last_action = command / RATED_SPEED;
         self.info.time = 0.0;
         self.info.reward_tracking = 0.0;
@@ -801,8 +814,13 @@ impl ForceEnv {
         obs[i] = ((d[0] - info.force_measured) / FORCE_SCALE) as f32;
         obs[i + 1] = (info.speed_measured / RATED_SPEED) as f32;
         obs[i + 2] = (info.command / RATED_SPEED) as f32;
-        obs[i + 3] = phase_sin as f32;
-        obs[i + 4] = phase_cos as f32;
+        i += 3;
+        if self.config.observe_travel {
+            obs[i] = ((self.encoder.output_angle() - self.travel_origin) / TRAVEL_SCALE) as f32;
+            i += 1;
+        }
+        obs[i] = phase_sin as f32;
+        obs[i + 1] = phase_cos as f32;
     }
 }
 

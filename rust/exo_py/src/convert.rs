@@ -442,6 +442,7 @@ pub struct EnvKwargs<'a, 'py> {
     pub safety_force: f64,
     pub termination_penalty: f64,
     pub preview: Option<&'a Bound<'py, PyAny>>,
+    pub observe_travel: bool,
     pub pretension: Option<&'a Bound<'py, PyAny>>,
     pub residual: Option<&'a Bound<'py, PyAny>>,
 }
@@ -476,6 +477,7 @@ impl EnvKwargs<'_, '_> {
             safety_force: self.safety_force,
             termination_penalty: self.termination_penalty,
             preview,
+            observe_travel: self.observe_travel,
             pretension: pretension(self.pretension)?,
             reference: reference(self.reference)?,
             params: params(self.params)?,

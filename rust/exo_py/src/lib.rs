@@ -76,6 +76,7 @@ impl CoreEnv {
         safety_force = 300.0,
         termination_penalty = 100.0,
         preview = None,
+        observe_travel = false,
         pretension = None,
         residual = None,
     ))]
@@ -94,6 +95,7 @@ impl CoreEnv {
         safety_force: f64,
         termination_penalty: f64,
         preview: Option<&Bound<'_, PyAny>>,
+        observe_travel: bool,
         pretension: Option<&Bound<'_, PyAny>>,
         residual: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
@@ -111,6 +113,7 @@ impl CoreEnv {
             safety_force,
             termination_penalty,
             preview,
+            observe_travel,
             pretension,
             residual,
         }
@@ -337,6 +340,7 @@ fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("safety_force", c.safety_force)?;
     d.set_item("termination_penalty", c.termination_penalty)?;
     d.set_item("preview", c.preview.clone())?;
+    d.set_item("observe_travel", c.observe_travel)?;
     Ok(d)
 }
 
