@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint bench bench-rust bench-throughput reproduce tune clean
+.PHONY: all build test test-rust test-python lint bench bench-docs friction bench-rust bench-throughput reproduce tune clean
 
 all: build
 
@@ -35,7 +35,7 @@ test-rust: $(VENV)/.venv
 test-python: build
 	$(PY) -m pytest
 
-PY_SOURCES := exo_env baselines agents benchmarks tests
+PY_SOURCES := exo_env baselines agents benchmarks exo_bench tests
 
 lint: build
 	$(VENV)/bin/ruff check $(PY_SOURCES)
@@ -43,8 +43,16 @@ lint: build
 	$(VENV)/bin/mypy
 	$(PY) -m mypy.stubtest exo_env._core
 
-# The main job. For now: the paper's friction experiment (section 4.2).
+# The main job: the learning-versus-classical benchmark on its default setting (results/default/).
 bench: build
+	$(VENV)/bin/exo-bench
+
+# The committed benchmark report, docs/benchmark.md with its files in docs/benchmark/.
+bench-docs: build
+	$(VENV)/bin/exo-bench --out docs/benchmark --doc docs/benchmark.md
+
+# The paper's friction experiment (section 4.2) alone.
+friction: build
 	$(PY) -m benchmarks.friction
 
 # The paper's experiments in simulation: docs/reproduction.md and docs/figures/.

@@ -32,13 +32,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from exo_env.seeds import TEST_SEED as TEST_SEED
+from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
+
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac", "td3")
-#: First seed of the validation conditions of the evaluation callback (model selection).
-EVAL_SEED = 1_000_000_000
-#: First seed of the test conditions of ``agents.evaluate``; neither set occurs in training.
-TEST_SEED = 2_000_000_000
-TRAIN_SEED_STRIDE = 10_000
+#: First seed of the validation conditions of the evaluation callback (model selection), and
+#: of the test conditions of ``agents.evaluate``; neither set occurs in training.
+EVAL_SEED = VALIDATION_SEED
 
 
 def load_hyperparams(algo: str, env_id: str, overrides: list[str] | None = None) -> dict[str, Any]:

@@ -13,7 +13,7 @@ environment ``i`` is bit-identical to a single ``BowdenForceEnv`` reset with ``s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,12 +35,20 @@ ENV_CLASSES: dict[str, type[BowdenForceEnv]] = {
 class RustBatch:
     """The core batch and its preallocated buffers (shared by both vector front ends)."""
 
-    def __init__(self, num_envs: int, template: BowdenForceEnv) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        template: BowdenForceEnv,
+        each: Sequence[BowdenForceEnv] | None = None,
+    ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValueError(f"num_envs must be an integer, got {num_envs!r}")
         self.template = template
-        self.core = _core.BatchCore(int(num_envs), template._core)
-        self.num_envs = int(num_envs)
+        if each is not None:  # one configuration per environment
+            self.core = _core.BatchCore.from_templates([e._core for e in each])
+        else:
+            self.core = _core.BatchCore(int(num_envs), template._core)
+        self.num_envs = len(self.core)
         dim = len(template.observation_names)
         self.obs = np.zeros((self.num_envs, dim), dtype=np.float32)
         self.final_obs = np.zeros_like(self.obs)
@@ -108,12 +116,21 @@ class BowdenForceVectorEnv(VectorEnv):
     arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension, speed, command;
     after an autoreset, those of the new episode's start, the last step's being in
     ``infos["final_info"]``).
-    Keywords are those of :class:`exo_env.BowdenForceEnv`.
+    Keywords are those of :class:`exo_env.BowdenForceEnv`. With ``conditions`` (a list of
+    keyword dicts, one per environment, each updating ``kwargs``) every environment has its own
+    configuration (reference, parameters, ...) and ``num_envs`` is ``len(conditions)``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, env_id: str = "exo_env/BowdenForce-v0", **kwargs: Any):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        env_id: str = "exo_env/BowdenForce-v0",
+        *,
+        conditions: Sequence[Mapping[str, Any]] | None = None,
+        **kwargs: Any,
+    ):
         if kwargs.get("render_mode") is not None:
             raise ValueError("render_mode is not supported by the batched environment")
         kwargs.pop("render_mode", None)
@@ -121,8 +138,22 @@ class BowdenForceVectorEnv(VectorEnv):
             raise ValueError(
                 f"unknown environment id {env_id!r}; batched ids: {sorted(ENV_CLASSES)}"
             )
-        template = ENV_CLASSES[env_id](**kwargs)
-        self._batch = RustBatch(num_envs, template)
+        cls = ENV_CLASSES[env_id]
+        if conditions is None:
+            template = cls(**kwargs)
+            self._batch = RustBatch(num_envs, template)
+        else:
+            if len(conditions) == 0:
+                raise ValueError("conditions must name at least one environment's keywords")
+            envs = [cls(**{**kwargs, **dict(c)}) for c in conditions]
+            template = envs[0]
+            for i, e in enumerate(envs):
+                if e.observation_names != template.observation_names:
+                    raise ValueError(
+                        f"conditions[{i}] gives observations {e.observation_names}, "
+                        f"conditions[0] {template.observation_names}: they must agree"
+                    )
+            self._batch = RustBatch(len(envs), template, envs)
         self.num_envs = self._batch.num_envs
         self.single_observation_space = template.observation_space
         self.single_action_space = template.action_space

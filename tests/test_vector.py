@@ -165,3 +165,34 @@ def test_sb3_wrappers_monitor_and_normalize():
 def test_unknown_env_id_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown environment id"):
         RustVecEnv("CartPole-v1", num_envs=2)
+
+
+def test_one_configuration_per_environment_matches_single_envs():
+    conditions = [
+        {"reference": "knee", "params": {"mu_theta": 0.2}},
+        {"reference": "hip", "params": {"spring_stiffness": 3e4}},
+        {"reference": "multisine", "randomize": True},
+    ]
+    venv = BowdenForceVectorEnv(env_id="exo_env/BowdenForce-v0", conditions=conditions)
+    assert venv.num_envs == 3
+    seeds = [11, 5, 2_000_000_000]
+    obs, _ = venv.reset(seed=seeds)
+    singles = [BowdenForceEnv(**c) for c in conditions]
+    single_obs = [e.reset(seed=s)[0] for e, s in zip(singles, seeds, strict=True)]
+    np.testing.assert_array_equal(obs, np.stack(single_obs))
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = rng.uniform(-0.3, 0.5, size=(3, 1)).astype(np.float32)
+        obs, rewards, *_ = venv.step(a)
+        for i, e in enumerate(singles):
+            o, r, *_ = e.step(a[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert rewards[i] == r
+    assert venv.params(1)["spring_stiffness"] == 3e4
+
+
+def test_conditions_must_agree_on_the_observation():
+    with pytest.raises(ValueError, match=r"conditions\[1\]"):
+        BowdenForceVectorEnv(conditions=[{}, {"preview": [0.01]}])
+    with pytest.raises(ValueError, match="at least one"):
+        BowdenForceVectorEnv(conditions=[])

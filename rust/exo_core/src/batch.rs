@@ -28,7 +28,7 @@ pub struct StepBuffers<'a> {
     pub final_obs: &'a mut [f32],
 }
 
-/// A batch of environments sharing one configuration.
+/// A batch of environments (sharing one configuration, or one each).
 #[derive(Debug)]
 pub struct BatchEnv {
     envs: Vec<ForceEnv>,
@@ -47,9 +47,34 @@ impl BatchEnv {
                 max: 1e7,
             });
         }
-        let dim = config.observation_dim();
-        let envs = (0..n)
-            .map(|_| ForceEnv::new(config.clone()))
+        Self::from_configs(vec![config; n])
+    }
+
+    /// One environment per configuration, for evaluating a policy on many conditions at once
+    /// (every configuration must give observations of the same length).
+    pub fn from_configs(configs: Vec<EnvConfig>) -> Result<Self> {
+        let n = configs.len();
+        if n == 0 || n > 10_000_000 {
+            return Err(Error::OutOfRange {
+                name: "num_envs".into(),
+                value: n as f64,
+                min: 1.0,
+                max: 1e7,
+            });
+        }
+        let dim = configs[0].observation_dim();
+        if let Some(i) = configs.iter().position(|c| c.observation_dim() != dim) {
+            return Err(Error::invalid(
+                format!("configs[{i}]"),
+                format!(
+                    "observation length {} differs from configs[0]'s {dim}",
+                    configs[i].observation_dim()
+                ),
+            ));
+        }
+        let envs = configs
+            .into_iter()
+            .map(ForceEnv::new)
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
             envs,

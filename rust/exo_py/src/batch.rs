@@ -44,6 +44,16 @@ impl BatchCore {
         })
     }
 
+    /// One environment per template, each with its own configuration (all with observations
+    /// of the same length).
+    #[staticmethod]
+    fn from_templates(templates: Vec<PyRef<'_, CoreEnv>>) -> PyResult<Self> {
+        let configs = templates.iter().map(|t| t.config().clone()).collect();
+        Ok(Self {
+            batch: BatchEnv::from_configs(configs).map_err(to_py)?,
+        })
+    }
+
     /// Resets all; with `seed`, environment `i` is seeded `seed + i`.
     #[pyo3(signature = (obs, seed = None))]
     fn reset(

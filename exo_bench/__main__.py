@@ -1,0 +1,3 @@
+from exo_bench.cli import main
+
+main()

@@ -1,0 +1,350 @@
+"""exo-bench: force tracking and robustness of classical controllers and RL agents.
+
+    exo-bench                                      # the default benchmark (make bench)
+    exo-bench --policy baseline:dob_ffpd --policy mine=sb3:runs/x/best_model.zip
+    exo-bench --grid my_grid.yml --seeds 5 --name friction-study
+    python -m exo_bench --mu-theta 0.2 0.56 1.2 --stiffness 1e4 --references knee --heldout 0
+
+Every policy runs on the same conditions with the same noise seeds (a paired comparison), all
+conditions of a policy stepped as one batch in Rust. Writes ``results/<name>/``: ``results.csv``
+(one row per policy × condition × seed), ``metadata.json``, ``report.md`` and the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from exo_bench import report
+from exo_bench.grid import Grid
+from exo_bench.harness import nan_to_none, run_policy, trace_indices
+from exo_bench.policies import REFERENCE_POLICY, BenchError, load_policy
+from exo_env.seeds import GRID_SEED, TEST_SEED
+
+#: The default set: the five classical presets and the shipped agents.
+DEFAULT_POLICIES = (
+    "baseline:p",
+    "baseline:pd",
+    "baseline:pid_pid",
+    "baseline:ffpd",
+    "baseline:dob_ffpd",
+    "pretrained:residual_ppo",
+    "pretrained:pure_ppo",
+)
+
+
+def _git_commit() -> dict[str, Any]:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        return {"commit": commit, "dirty": bool(dirty)}
+    except (OSError, subprocess.CalledProcessError):
+        return {"commit": None, "dirty": None}
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import numpy
+
+    import exo_env
+
+    out = {
+        "exo_env": exo_env.__version__,
+        "numpy": numpy.__version__,
+        "gymnasium": gymnasium.__version__,
+        "python": platform.python_version(),
+    }
+    for name in ("stable_baselines3", "torch"):
+        module = sys.modules.get(name)
+        if module is not None:
+            out[name] = module.__version__
+    return out
+
+
+def run_benchmark(
+    specs: Sequence[str],
+    grid: Grid,
+    out: Path,
+    progress: bool = True,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Runs every policy on the grid and writes the run's files into ``out``.
+
+    Returns the metadata (with ``summary``, the per-policy aggregates).
+    """
+    started = time.perf_counter()
+    policies = [load_policy(s) for s in specs]
+    labels = [p.label for p in policies]
+    if len(set(labels)) != len(labels):
+        raise BenchError(f"policy labels must differ, got {labels}; name them with LABEL=SPEC")
+    conditions = grid.conditions()
+    keep = trace_indices(conditions)
+    from exo_env import BowdenForceEnv
+
+    horizon = max(BowdenForceEnv(reference=r).max_steps for r in {c.reference for c in conditions})
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
+    traces: dict[str, report.Trace] = {}
+    timing: dict[str, float] = {}
+    from tqdm.auto import tqdm
+
+    bar = tqdm(
+        total=horizon * len(policies),
+        desc="exo-bench",
+        unit="step",
+        disable=not progress,
+        file=sys.stderr,
+    )
+    for policy in policies:
+        bar.set_postfix_str(policy.label)
+        result = run_policy(policy, conditions, progress=bar, keep_traces=keep[:1])
+        rows.extend(result.rows)
+        timing[policy.label] = round(result.wall_s, 2)
+        if keep and keep[0] in result.traces:
+            traces[policy.label] = result.traces[keep[0]]
+    bar.close()
+
+    reference_label = next((p.label for p in policies if p.spec == REFERENCE_POLICY), None)
+    res = report.Results(rows, reference_label)
+    report.write_csv(rows, out / "results.csv")
+    figure_names = []
+    if figures:
+        report.figure_robustness(res, out / "robustness.png")
+        report.figure_heatmap(res, out / "improvement_heatmap.png")
+        if keep:
+            c = conditions[keep[0]]
+            report.figure_traces(
+                traces,
+                out / "knee_traces.png",
+                f"Knee gait, μΘ = {c.mu_theta:g}, k_s = {c.spring_stiffness:g} N/m, "
+                f"noise seed {c.seed}",
+            )
+        figure_names = [p.name for p in sorted(out.glob("*.png"))]
+    wall = time.perf_counter() - started
+    meta = {
+        "policies": [
+            {
+                "label": p.label,
+                "spec": p.spec,
+                "kind": p.kind,
+                "env_id": p.env_id,
+                "env_kwargs": dict(p.env_kwargs),
+                **p.info,
+            }
+            for p in policies
+        ],
+        "reference_policy": reference_label,
+        "grid": grid.as_dict(),
+        "seeds": {
+            "grid": f"noise seeds {GRID_SEED} + j, j < {grid.seeds}",
+            "heldout": f"episodes seeded {TEST_SEED} + i, i < {grid.heldout}",
+        },
+        "conditions": len(conditions),
+        "episodes": len(rows),
+        "wall_time_s": round(wall, 2),
+        "policy_wall_time_s": timing,
+        "versions": _versions(),
+        "git": _git_commit(),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "figures": figure_names,
+    }
+    summary = res.summary()
+    meta["summary"] = [{k: _jsonable(v) for k, v in e.items()} for e in summary]
+    report.write_json(meta, out / "metadata.json")
+    (out / "report.md").write_text(render_report(res, meta, figure_names))
+    return meta
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [nan_to_none(x) for x in v]
+    return nan_to_none(v)
+
+
+def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[str]) -> str:
+    grid = meta["grid"]
+    ref = meta["reference_policy"] or "–"
+    parts = [
+        "# exo-bench report",
+        "",
+        f"{len(meta['policies'])} policies × {meta['conditions']} conditions "
+        f"({meta['episodes']} episodes) in {meta['wall_time_s']:.0f} s; commit "
+        f"`{(meta['git']['commit'] or 'unknown')[:12]}`"
+        + (" (uncommitted changes)" if meta["git"]["dirty"] else "")
+        + ". Files: `results.csv` (one row per policy × condition × seed), `metadata.json`.",
+        "",
+        f"Grid: μΘ ∈ {grid['mu_theta']}, k_s ∈ {grid['spring_stiffness']} N/m, references "
+        f"{grid['references']}, {grid['seeds']} noise seeds each (every other parameter "
+        f"nominal); held-out set: {grid['heldout']} randomised knee-gait episodes (every "
+        "parameter drawn from the training ranges, seeds never used in training). Conditions "
+        "with μΘ or k_s outside the training ranges (μΘ ∈ [0.2, 1.0], k_s ∈ [5000, 40000] N/m) "
+        "are out of distribution (OOD, †).",
+        "",
+        "## Summary",
+        "",
+        "Mean ± 95 % confidence interval: over episodes for the held-out set, over noise seeds "
+        f"(of the mean across conditions) for the grid. Δ is the paired difference to {ref} "
+        "on the same conditions and seeds.",
+        "",
+        report.markdown_summary(res),
+        "",
+        "## Robustness to friction",
+        "",
+    ]
+    if "robustness.png" in figures:
+        parts += ["![robustness](robustness.png)", ""]
+    parts += [report.markdown_friction_tables(res), ""]
+    if "improvement_heatmap.png" in figures:
+        parts += [
+            "## Improvement over the reference",
+            "",
+            "![heatmap](improvement_heatmap.png)",
+            "",
+        ]
+    parts += [
+        "## By reference (in-distribution grid conditions)",
+        "",
+        "Force RMSE (N), mean ± 95 % CI over noise seeds.",
+        "",
+        report.markdown_reference_table(res),
+        "",
+        "## Every metric at the nominal rig (knee, μΘ = 0.56, k_s = 10⁴ N/m)",
+        "",
+        "Definitions in `exo_bench/metrics.py` and docs/benchmark.md: NRMSE is RMSE over the "
+        "reference's RMS; lag by cross-correlation (positive: the force lags); peak ratio is "
+        "the response peak over the reference peak, both above the reference's minimum; "
+        "overshoot in % of the peak height; u the applied servo command.",
+        "",
+        report.markdown_detail_table(res),
+        "",
+    ]
+    if "knee_traces.png" in figures:
+        parts += ["## Knee-gait tracking", "", "![traces](knee_traces.png)", ""]
+    parts += [
+        "## Policies",
+        "",
+        "| label | spec | kind | environment | wall time (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for p in meta["policies"]:
+        parts.append(
+            f"| {p['label']} | `{p['spec']}` | {p['kind']} | `{p['env_id']}` "
+            f"{p['env_kwargs'] or ''} | {meta['policy_wall_time_s'][p['label']]:.1f} |"
+        )
+    parts.append("")
+    return "\n".join(parts)
+
+
+#: The opening of docs/benchmark.md: what is measured and how.
+DOC_HEADER = Path(__file__).with_name("doc_header.md")
+
+
+def write_doc(out: Path, doc: Path) -> None:
+    """The run's report as a documentation page ``doc`` (figure links made relative to it)."""
+    text = (out / "report.md").read_text()
+    rel = os.path.relpath(out, doc.parent)
+    body = text.split("\n", 1)[1]
+    for name in (p.name for p in out.glob("*.png")):
+        body = body.replace(f"]({name})", f"]({rel}/{name})")
+    doc.write_text(DOC_HEADER.read_text() + "\n## The committed run\n" + body)
+
+
+def _floats(name: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} takes numbers, got {text!r}") from None
+
+    return parse
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="exo-bench",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+    )
+    p.add_argument(
+        "--policy",
+        action="append",
+        metavar="[LABEL=]SPEC",
+        help="baseline:PRESET, sb3:PATH or pretrained:NAME (repeat; default: the five presets "
+        "and the shipped agents)",
+    )
+    p.add_argument(
+        "--grid",
+        type=Path,
+        help="grid YAML (fields: mu_theta, spring_stiffness, references, seeds, heldout)",
+    )
+    p.add_argument("--mu-theta", nargs="+", type=_floats("--mu-theta"), metavar="MU")
+    p.add_argument("--stiffness", nargs="+", type=_floats("--stiffness"), metavar="K")
+    p.add_argument("--references", nargs="+", metavar="NAME")
+    p.add_argument("--seeds", type=int, help="noise seeds per grid condition")
+    p.add_argument("--heldout", type=int, help="held-out randomised episodes (0: none)")
+    p.add_argument("--name", default="default", help="run name: results/<name>/")
+    p.add_argument("--out", type=Path, help="output folder (overrides --name)")
+    p.add_argument("--doc", type=Path, help="also write the report as this documentation page")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    p = parser()
+    args = p.parse_args(argv)
+    overrides = {
+        k: v
+        for k, v in {
+            "mu_theta": args.mu_theta,
+            "spring_stiffness": args.stiffness,
+            "references": args.references,
+            "seeds": args.seeds,
+            "heldout": args.heldout,
+        }.items()
+        if v is not None
+    }
+    try:
+        grid = Grid.from_yaml(args.grid, **overrides) if args.grid else Grid.from_dict(overrides)
+        import torch
+
+        torch.set_num_threads(1)
+        out = args.out or Path("results") / args.name
+        meta = run_benchmark(
+            args.policy or DEFAULT_POLICIES,
+            grid,
+            out,
+            progress=not args.no_progress,
+            figures=not args.no_figures,
+        )
+    except BenchError as err:
+        p.error(str(err))
+    if args.doc:
+        write_doc(out, args.doc)
+    res_text = (out / "report.md").read_text()
+    summary = res_text.split("## Summary", 1)[1].split("## Robustness", 1)[0].strip()
+    print(summary.split("\n\n", 1)[1] if "\n\n" in summary else summary)
+    print(
+        f"\n{meta['episodes']} episodes in {meta['wall_time_s']:.0f} s; report: {out / 'report.md'}"
+    )
+
+
+if __name__ == "__main__":
+    main()

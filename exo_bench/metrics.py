@@ -1,0 +1,180 @@
+"""Force-tracking metrics, defined once (docs/benchmark.md lists them with these definitions).
+
+Every function takes one episode's signals sampled every ``dt`` seconds: the reference
+``ref`` and the true distal force ``force`` (N), the applied servo command ``command``
+(rad/s at the output shaft).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import signal, stats
+
+#: Window either side of a reference peak in which the response peak is looked for (s).
+PEAK_WINDOW = 0.1
+#: A reference peak counts when its prominence is at least this share of the reference's range.
+PEAK_PROMINENCE = 0.2
+#: Largest lag the cross-correlation searches (s).
+MAX_LAG = 0.2
+
+
+def rmse(ref: np.ndarray, force: np.ndarray) -> float:
+    """Root-mean-square tracking error (N)."""
+    e = np.asarray(force, dtype=np.float64) - np.asarray(ref, dtype=np.float64)
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def normalised_rmse(ref: np.ndarray, force: np.ndarray) -> float:
+    """RMSE divided by the reference's RMS value (dimensionless)."""
+    r = np.asarray(ref, dtype=np.float64)
+    return rmse(r, force) / float(np.sqrt(np.mean(r * r)))
+
+
+def max_abs_error(ref: np.ndarray, force: np.ndarray) -> float:
+    """Largest |F − F_ref| (N)."""
+    return float(np.max(np.abs(np.asarray(force, np.float64) - np.asarray(ref, np.float64))))
+
+
+def phase_lag(ref: np.ndarray, force: np.ndarray, dt: float, max_lag: float = MAX_LAG) -> float:
+    """Delay of the force behind the reference (s) by cross-correlation.
+
+    The lag maximising the correlation coefficient between the force and the reference shifted
+    by it (over the overlap of the two), searched over ``[-max_lag, max_lag]`` and refined
+    between samples by a parabola through the peak and its neighbours. Positive: the force lags.
+    """
+    r = np.asarray(ref, np.float64)
+    f = np.asarray(force, np.float64)
+    n = len(r)
+    k_max = min(int(round(max_lag / dt)), n - 2)
+    lags = np.arange(-k_max, k_max + 1)
+    # Σ f[i + k] r[i] over the overlap, for every lag k, by FFT.
+    full = signal.correlate(f, r, mode="full", method="fft")
+    cross = full[lags + n - 1]
+    # Overlap of lag k: f[k:n] with r[0:n-k] (k ≥ 0), f[0:n+k] with r[-k:n] (k < 0).
+    f_lo, f_hi = np.maximum(lags, 0), n + np.minimum(lags, 0)
+    r_lo, r_hi = np.maximum(-lags, 0), n - np.maximum(lags, 0)
+    m = (n - np.abs(lags)).astype(np.float64)
+
+    def sums(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c1 = np.concatenate(([0.0], np.cumsum(x)))
+        c2 = np.concatenate(([0.0], np.cumsum(x * x)))
+        return c1[hi] - c1[lo], c2[hi] - c2[lo]
+
+    sf, sff = sums(f, f_lo, f_hi)
+    sr, srr = sums(r, r_lo, r_hi)
+    cov = cross - sf * sr / m
+    var = np.maximum(sff - sf * sf / m, 0.0) * np.maximum(srr - sr * sr / m, 0.0)
+    rho = np.where(var > 0.0, cov / np.sqrt(np.where(var > 0.0, var, 1.0)), -np.inf)
+    i = int(np.argmax(rho))
+    shift = 0.0
+    if 0 < i < len(rho) - 1 and np.isfinite(rho[i - 1 : i + 2]).all():
+        a, b, c = rho[i - 1], rho[i], rho[i + 1]
+        denom = a - 2.0 * b + c
+        if denom < 0.0:
+            shift = 0.5 * (a - c) / denom
+    return float((lags[i] + shift) * dt)
+
+
+def reference_peaks(ref: np.ndarray) -> np.ndarray:
+    """Sample indices of the reference's peaks (prominence ≥ 20 % of its range)."""
+    r = np.asarray(ref, np.float64)
+    span = float(np.ptp(r))
+    if span <= 0.0:
+        return np.zeros(0, dtype=np.int64)
+    peaks, _ = signal.find_peaks(r, prominence=PEAK_PROMINENCE * span)
+    return peaks.astype(np.int64)
+
+
+def peak_responses(
+    ref: np.ndarray,
+    force: np.ndarray,
+    dt: float,
+    period: float | None = None,
+    window: float = PEAK_WINDOW,
+) -> dict[str, float]:
+    """Response amplitude and overshoot at the reference's peaks.
+
+    For each reference peak, the response peak is the largest force within ``window`` of it
+    (never past the midpoint to a neighbouring peak). Its amplitude relative to the command is
+    ``(F_peak − min F_ref) / (F_ref,peak − min F_ref)`` (1: the peak is reached), its overshoot
+    ``max(0, F_peak − F_ref,peak) / (F_ref,peak − min F_ref)``.
+
+    Returns ``peak_ratio`` (mean over peaks), ``overshoot`` (largest, %), and with a gait
+    ``period`` ``peak<k>_ratio`` for the k-th peak of each cycle (mean over cycles).
+    """
+    r = np.asarray(ref, np.float64)
+    f = np.asarray(force, np.float64)
+    peaks = reference_peaks(r)
+    out: dict[str, float] = {"peak_ratio": math.nan, "overshoot": math.nan}
+    if len(peaks) == 0:
+        return out
+    base = float(np.min(r))
+    half = int(round(window / dt))
+    ratios, overshoots = [], []
+    for j, p in enumerate(peaks):
+        lo = p - half if j == 0 else max(p - half, (peaks[j - 1] + p) // 2)
+        hi = p + half if j == len(peaks) - 1 else min(p + half, (p + peaks[j + 1]) // 2)
+        lo, hi = max(lo, 0), min(hi + 1, len(f))
+        response = float(np.max(f[lo:hi]))
+        height = r[p] - base
+        ratios.append((response - base) / height)
+        overshoots.append(max(0.0, response - r[p]) / height * 100.0)
+    out["peak_ratio"] = float(np.mean(ratios))
+    out["overshoot"] = float(np.max(overshoots))
+    if period is not None:
+        cycle = np.floor(peaks * dt / period).astype(np.int64)
+        rank = np.zeros(len(peaks), dtype=np.int64)
+        for c in np.unique(cycle):
+            members = np.flatnonzero(cycle == c)
+            rank[members] = np.arange(len(members))
+        for k in np.unique(rank):
+            out[f"peak{k + 1}_ratio"] = float(np.mean(np.asarray(ratios)[rank == k]))
+    return out
+
+
+def command_effort(command: np.ndarray) -> dict[str, float]:
+    """Mean |u| and mean |Δu| per control step of the servo command (rad/s)."""
+    u = np.asarray(command, np.float64)
+    du = np.diff(u)
+    return {
+        "mean_abs_command": float(np.mean(np.abs(u))),
+        "mean_abs_dcommand": float(np.mean(np.abs(du))) if len(du) else 0.0,
+    }
+
+
+def episode_metrics(
+    ref: np.ndarray,
+    force: np.ndarray,
+    command: np.ndarray,
+    dt: float,
+    period: float | None = None,
+) -> dict[str, float]:
+    """Every metric of one episode."""
+    out = {
+        "rmse": rmse(ref, force),
+        "nrmse": normalised_rmse(ref, force),
+        "max_error": max_abs_error(ref, force),
+        "lag_ms": 1e3 * phase_lag(ref, force, dt),
+    }
+    out.update(peak_responses(ref, force, dt, period))
+    out.update(command_effort(command))
+    return out
+
+
+def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Mean and the half-width of its ``level`` confidence interval (Student's t).
+
+    NaN entries are ignored; one value has a half-width of NaN (no interval from one sample).
+    """
+    x = np.asarray(values, np.float64)
+    x = x[~np.isnan(x)]
+    if len(x) == 0:
+        return math.nan, math.nan
+    mean = float(np.mean(x))
+    if len(x) == 1:
+        return mean, math.nan
+    sem = float(np.std(x, ddof=1)) / math.sqrt(len(x))
+    return mean, float(stats.t.ppf(0.5 + level / 2.0, len(x) - 1)) * sem

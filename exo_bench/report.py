@@ -1,0 +1,394 @@
+"""Aggregates, tables, figures and the files of a benchmark run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exo_bench.grid import in_training_range
+from exo_bench.harness import Trace
+from exo_bench.metrics import mean_ci
+
+#: Column order of the tidy CSV (peak columns follow, as many as the references have).
+COLUMNS = [
+    "policy",
+    "kind",
+    "group",
+    "reference",
+    "mu_theta",
+    "spring_stiffness",
+    "seed",
+    "ood",
+    "steps",
+    "terminated",
+    "rmse",
+    "nrmse",
+    "max_error",
+    "lag_ms",
+    "peak_ratio",
+    "overshoot",
+    "mean_abs_command",
+    "mean_abs_dcommand",
+]
+
+
+def columns(rows: Sequence[dict[str, Any]]) -> list[str]:
+    extra = sorted({k for r in rows for k in r} - set(COLUMNS))
+    return COLUMNS + extra
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    cols = columns(rows)
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _cell(r.get(k, math.nan)) for k in cols})
+
+
+def _cell(v: Any) -> Any:
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v)
+    return v
+
+
+def _fmt(mean: float, ci: float, digits: int = 2) -> str:
+    if math.isnan(mean):
+        return "–"
+    if math.isnan(ci):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} ± {ci:.{digits}f}"
+
+
+def _grid_key(r: dict[str, Any]) -> tuple:
+    return (r["reference"], r["spring_stiffness"], r["mu_theta"])
+
+
+def seed_means(rows: Sequence[dict[str, Any]], metric: str) -> dict[int, float]:
+    """Per noise seed, the mean of ``metric`` over the rows' conditions."""
+    by_seed: dict[int, list[float]] = defaultdict(list)
+    for r in rows:
+        by_seed[r["seed"]].append(r[metric])
+    return {s: float(np.mean(v)) for s, v in sorted(by_seed.items())}
+
+
+def paired(
+    rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]], metric: str = "rmse"
+) -> tuple[float, float, float]:
+    """Paired difference ``rows − reference`` of ``metric`` over matching (condition, seed).
+
+    Returns the mean difference with its 95 % half-width (over seeds of the grid, over
+    episodes of the held-out set) and the difference relative to the reference's mean (%).
+    """
+    ref = {(_grid_key(r), r["seed"]): r[metric] for r in reference}
+    diffs: dict[int, list[float]] = defaultdict(list)
+    base: list[float] = []
+    for r in rows:
+        key = (_grid_key(r), r["seed"]) if r["group"] == "grid" else (None, r["seed"])
+        if r["group"] == "heldout":
+            match = [x for x in reference if x["seed"] == r["seed"]]
+            if not match:
+                continue
+            other = match[0][metric]
+        else:
+            if key not in ref:
+                continue
+            other = ref[key]
+        unit = r["seed"] if r["group"] == "grid" else len(diffs)
+        diffs[unit].append(r[metric] - other)
+        base.append(other)
+    if not base:
+        return math.nan, math.nan, math.nan
+    per_unit = [float(np.mean(v)) for v in diffs.values()]
+    mean, ci = mean_ci(per_unit)
+    return mean, ci, 100.0 * mean / float(np.mean(base))
+
+
+class Results:
+    """The rows of a run, indexed for tables and figures."""
+
+    def __init__(self, rows: Sequence[dict[str, Any]], reference_label: str | None) -> None:
+        self.rows = list(rows)
+        self.policies = list(dict.fromkeys(r["policy"] for r in self.rows))
+        self.reference_label = reference_label if reference_label in self.policies else None
+
+    def select(self, policy: str | None = None, **where: Any) -> list[dict[str, Any]]:
+        out = []
+        for r in self.rows:
+            if policy is not None and r["policy"] != policy:
+                continue
+            if all(r[k] == v for k, v in where.items()):
+                out.append(r)
+        return out
+
+    def values(self, key: str, **where: Any) -> list[Any]:
+        return list(dict.fromkeys(r[key] for r in self.select(**where)))
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per policy: held-out set and grid (in and out of distribution)."""
+        out = []
+        for p in self.policies:
+            entry: dict[str, Any] = {"policy": p, "kind": self.select(p)[0]["kind"]}
+            held = self.select(p, group="heldout")
+            if held:
+                entry["heldout_rmse"] = mean_ci([r["rmse"] for r in held])
+                entry["heldout_max_error"] = mean_ci([r["max_error"] for r in held])
+                entry["heldout_terminations"] = sum(r["terminated"] for r in held)
+                entry["heldout_episodes"] = len(held)
+            for name, ood in (("id", False), ("ood", True)):
+                rows = self.select(p, group="grid", ood=ood)
+                if rows:
+                    entry[f"grid_{name}_rmse"] = mean_ci(list(seed_means(rows, "rmse").values()))
+                    entry[f"grid_{name}_terminations"] = sum(r["terminated"] for r in rows)
+                    entry[f"grid_{name}_episodes"] = len(rows)
+            if self.reference_label is not None and p != self.reference_label:
+                for group in ("heldout", "grid"):
+                    mine = self.select(p, group=group)
+                    theirs = self.select(self.reference_label, group=group)
+                    if mine and theirs:
+                        entry[f"{group}_vs_reference"] = paired(mine, theirs)
+            out.append(entry)
+        return out
+
+    def cell(self, policy: str, metric: str = "rmse", **where: Any) -> tuple[float, float]:
+        rows = self.select(policy, group="grid", **where)
+        return mean_ci(list(seed_means(rows, metric).values())) if rows else (math.nan, math.nan)
+
+
+def markdown_summary(res: Results) -> str:
+    ref = res.reference_label or "–"
+    lines = [
+        f"| policy | kind | held-out RMSE (N) | held-out max \\|error\\| (N) | Δ RMSE vs {ref} "
+        "(held-out) | grid RMSE, in distribution (N) | grid RMSE, OOD (N) | Δ RMSE vs "
+        f"{ref} (grid) | safety terminations |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in res.summary():
+        held = e.get("heldout_rmse", (math.nan, math.nan))
+        worst = e.get("heldout_max_error", (math.nan, math.nan))
+        d_held = _delta(e.get("heldout_vs_reference"))
+        d_grid = _delta(e.get("grid_vs_reference"))
+        terms = sum(
+            e.get(k, 0)
+            for k in ("heldout_terminations", "grid_id_terminations", "grid_ood_terminations")
+        )
+        episodes = sum(
+            e.get(k, 0) for k in ("heldout_episodes", "grid_id_episodes", "grid_ood_episodes")
+        )
+        lines.append(
+            f"| {e['policy']} | {e['kind']} | {_fmt(*held)} | {_fmt(*worst, 1)} | {d_held} | "
+            f"{_fmt(*e.get('grid_id_rmse', (math.nan, math.nan)))} | "
+            f"{_fmt(*e.get('grid_ood_rmse', (math.nan, math.nan)))} | {d_grid} | "
+            f"{terms} / {episodes} |"
+        )
+    return "\n".join(lines)
+
+
+def _delta(d: tuple[float, float, float] | None) -> str:
+    if d is None or math.isnan(d[0]):
+        return "–"
+    mean, ci, rel = d
+    ci_text = "" if math.isnan(ci) else f" ± {ci:.2f}"
+    return f"{mean:+.2f}{ci_text} N ({rel:+.1f} %)"
+
+
+def markdown_friction_tables(res: Results, reference: str = "knee") -> str:
+    out = []
+    for k in res.values("spring_stiffness", group="grid", reference=reference):
+        out.append(
+            f"\n**{reference}, k_s = {k:g} N/m** — RMSE (N), mean ± 95 % CI over noise seeds; "
+            "† out of the training ranges\n"
+        )
+        out.append("| μΘ | " + " | ".join(res.policies) + " |")
+        out.append("|---" * (len(res.policies) + 1) + "|")
+        for mu in res.values("mu_theta", group="grid", reference=reference, spring_stiffness=k):
+            rows = res.select(
+                res.policies[0], group="grid", reference=reference, spring_stiffness=k, mu_theta=mu
+            )
+            mark = " †" if rows and rows[0]["ood"] else ""
+            cells = [
+                _fmt(*res.cell(p, reference=reference, spring_stiffness=k, mu_theta=mu))
+                for p in res.policies
+            ]
+            out.append(f"| {mu:g}{mark} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def markdown_reference_table(res: Results) -> str:
+    lines = [
+        "| reference | " + " | ".join(res.policies) + " |",
+        "|---" * (len(res.policies) + 1) + "|",
+    ]
+    for ref in res.values("reference", group="grid"):
+        cells = [_fmt(*res.cell(p, reference=ref, ood=False)) for p in res.policies]
+        lines.append(f"| {ref} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def markdown_detail_table(res: Results, reference: str = "knee") -> str:
+    """Every metric at the nominal rig (μΘ = 0.56, k_s = 1e4) for ``reference``."""
+    metrics = [
+        ("rmse", "RMSE (N)", 2),
+        ("nrmse", "NRMSE", 3),
+        ("max_error", "max \\|e\\| (N)", 1),
+        ("lag_ms", "lag (ms)", 1),
+        ("peak_ratio", "peak ratio", 3),
+        ("overshoot", "overshoot (%)", 1),
+        ("mean_abs_command", "mean \\|u\\| (rad/s)", 2),
+        ("mean_abs_dcommand", "mean \\|Δu\\| (rad/s)", 3),
+    ]
+    peaks = sorted(k for r in res.rows for k in r if k.startswith("peak") and k[4:-6].isdigit())
+    metrics[5:5] = [(k, f"peak {k[4:-6]} ratio", 3) for k in dict.fromkeys(peaks)]
+    where = {"reference": reference, "mu_theta": 0.56, "spring_stiffness": 1e4}
+    lines = [
+        "| policy | " + " | ".join(m[1] for m in metrics) + " |",
+        "|---" * (len(metrics) + 1) + "|",
+    ]
+    for p in res.policies:
+        if not res.select(p, group="grid", **where):
+            continue
+        cells = [_fmt(*res.cell(p, metric=m, **where), d) for m, _, d in metrics]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure_robustness(res: Results, path: Path, reference: str = "knee") -> None:
+    """RMSE versus μΘ per policy with 95 % bands, one panel per stiffness."""
+    plt = _plt()
+    ks = res.values("spring_stiffness", group="grid", reference=reference)
+    if not ks:
+        return
+    from exo_env import training_ranges
+
+    mu_hi = training_ranges()["mu_theta"][1]
+    fig, axes = plt.subplots(1, len(ks), figsize=(3.6 * len(ks), 3.6), sharey=True, squeeze=False)
+    for ax, k in zip(axes[0], ks, strict=True):
+        mus = sorted(res.values("mu_theta", group="grid", reference=reference, spring_stiffness=k))
+        for j, p in enumerate(res.policies):
+            stats = [res.cell(p, reference=reference, spring_stiffness=k, mu_theta=m) for m in mus]
+            mean = np.array([s[0] for s in stats])
+            ci = np.nan_to_num(np.array([s[1] for s in stats]))
+            ax.plot(mus, mean, "o-", color=f"C{j}", label=p, ms=3)
+            ax.fill_between(mus, mean - ci, mean + ci, color=f"C{j}", alpha=0.2)
+        if max(mus) > mu_hi:
+            ax.axvspan(mu_hi, max(mus) + 0.05, color="0.9", zorder=0)
+        title = f"k_s = {k:g} N/m" + ("" if in_training_range("spring_stiffness", k) else " (OOD)")
+        ax.set(title=title, xlabel="μΘ", yscale="log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].set_ylabel(f"force RMSE (N), {reference}")
+    axes[0][-1].legend(fontsize=7)
+    fig.suptitle("Robustness to friction (grey: μΘ beyond the training range)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def figure_heatmap(res: Results, path: Path) -> None:
+    """RMSE change relative to the reference policy across μΘ × k_s (mean over references)."""
+    if res.reference_label is None:
+        return
+    others = [p for p in res.policies if p != res.reference_label]
+    if not others:
+        return
+    plt = _plt()
+    mus = sorted(res.values("mu_theta", group="grid"))
+    ks = sorted(res.values("spring_stiffness", group="grid"))
+    if not mus:
+        return
+    ncol = min(3, len(others))
+    nrow = math.ceil(len(others) / ncol)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(4.4 * ncol, 3.4 * nrow), squeeze=False, layout="constrained"
+    )
+    base = {
+        (m, k): res.cell(res.reference_label, mu_theta=m, spring_stiffness=k)[0]
+        for m in mus
+        for k in ks
+    }
+    image = None
+    for ax, p in zip(axes.flat, others, strict=False):
+        grid = np.full((len(ks), len(mus)), np.nan)
+        for a, k in enumerate(ks):
+            for b, m in enumerate(mus):
+                mine = res.cell(p, mu_theta=m, spring_stiffness=k)[0]
+                grid[a, b] = 100.0 * (mine / base[(m, k)] - 1.0)
+        image = ax.imshow(grid, origin="lower", cmap="RdBu_r", vmin=-100, vmax=100, aspect="auto")
+        for a, k in enumerate(ks):
+            for b, m in enumerate(mus):
+                ood = res.select(p, group="grid", mu_theta=m, spring_stiffness=k)[0]["ood"]
+                ax.text(
+                    b,
+                    a,
+                    f"{grid[a, b]:+.0f}" + ("†" if ood else ""),
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                )
+        ax.set_xticks(range(len(mus)), [f"{m:g}" for m in mus])
+        ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
+        ax.set(title=p, xlabel="μΘ", ylabel="k_s (N/m)")
+    for ax in list(axes.flat)[len(others) :]:
+        ax.axis("off")
+    if image is not None:
+        fig.colorbar(image, ax=axes, shrink=0.8, label=f"RMSE vs {res.reference_label} (%)")
+    fig.suptitle(
+        f"Force RMSE relative to {res.reference_label}, mean over references and seeds "
+        "(† out of distribution)",
+        fontsize=10,
+    )
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def figure_traces(traces: dict[str, Trace], path: Path, title: str) -> None:
+    """Knee-gait tracking per policy, in the style of the paper's Figures 10, 14 and 17."""
+    if not traces:
+        return
+    plt = _plt()
+    n = len(traces)
+    fig, axes = plt.subplots(
+        n,
+        2,
+        figsize=(10, 1.9 * n),
+        sharex=True,
+        squeeze=False,
+        gridspec_kw={"width_ratios": [3, 1.3]},
+    )
+    for row, (label, tr) in zip(axes, traces.items(), strict=True):
+        row[0].plot(tr.time, tr.ref, "k--", lw=1, label="reference")
+        row[0].plot(tr.time, tr.force, "C3", lw=1, label="force")
+        row[0].set_ylabel(f"{label}\nF (N)", fontsize=8)
+        row[0].grid(alpha=0.3)
+        row[1].plot(tr.time, tr.force - tr.ref, "C0", lw=0.8)
+        row[1].set_ylabel("error (N)", fontsize=8)
+        row[1].grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    axes[-1][0].set_xlabel("time (s)")
+    axes[-1][1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_json(data: dict[str, Any], path: Path) -> None:
+    path.write_text(json.dumps(data, indent=2, default=str) + "\n")

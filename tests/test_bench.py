@@ -1,0 +1,242 @@
+"""exo-bench: metrics on hand-built signals, the harness end to end, determinism and errors."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from exo_bench import BenchError, Grid, load_policy, run_benchmark
+from exo_bench import metrics as m
+from exo_bench.cli import main
+from exo_bench.harness import run_policy
+
+DT = 1e-3
+
+
+def gait(t: np.ndarray, period: float = 1.0, scales=(1.0, 1.0)) -> np.ndarray:
+    """Two Gaussian peaks per cycle on a 5 N base: 40 N at 0.3 and 80 N at 0.7 of the cycle."""
+    phase = np.mod(t, period)
+    return (
+        5.0
+        + scales[0] * 40.0 * np.exp(-0.5 * ((phase - 0.3) / 0.04) ** 2)
+        + scales[1] * 80.0 * np.exp(-0.5 * ((phase - 0.7) / 0.03) ** 2)
+    )
+
+
+def test_rmse_nrmse_and_max_error_of_known_signals():
+    t = np.arange(0, 2, DT)
+    ref = 10.0 + 5.0 * np.sin(2 * np.pi * t)
+    assert m.rmse(ref, ref + 2.0) == pytest.approx(2.0)
+    assert m.rmse(ref, ref + 3.0 * np.sin(2 * np.pi * t)) == pytest.approx(3.0 / math.sqrt(2))
+    ref_rms = math.sqrt(10.0**2 + 5.0**2 / 2)
+    assert m.normalised_rmse(ref, ref + 2.0) == pytest.approx(2.0 / ref_rms)
+    assert m.max_abs_error(ref, ref - 7.0 * (t > 1.5)) == pytest.approx(7.0)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.012, 0.030, -0.020])
+def test_a_delayed_sine_has_that_lag(delay):
+    t = np.arange(0, 4, DT)
+    ref = np.sin(2 * np.pi * 1.3 * t)
+    force = 0.7 * np.sin(2 * np.pi * 1.3 * (t - delay)) + 3.0
+    assert m.phase_lag(ref, force, DT) == pytest.approx(delay, abs=2e-4)
+
+
+def test_lag_is_found_between_samples():
+    t = np.arange(0, 4, DT)
+    ref = np.sin(2 * np.pi * 2.0 * t)
+    force = np.sin(2 * np.pi * 2.0 * (t - 0.0305))
+    assert m.phase_lag(ref, force, DT) == pytest.approx(0.0305, abs=2e-4)
+
+
+def test_peak_ratios_per_peak_of_the_cycle_and_overshoot():
+    t = np.arange(0, 3, DT)
+    ref = gait(t)
+    assert len(m.reference_peaks(ref)) == 6
+    # The first peak of each cycle reaches 80 % of its height, the second overshoots by 10 %.
+    force = gait(t, scales=(0.8, 1.1))
+    out = m.peak_responses(ref, force, DT, period=1.0)
+    assert out["peak1_ratio"] == pytest.approx(0.8, abs=1e-3)
+    assert out["peak2_ratio"] == pytest.approx(1.1, abs=1e-3)
+    assert out["peak_ratio"] == pytest.approx(0.95, abs=1e-3)
+    assert out["overshoot"] == pytest.approx(10.0, abs=0.1)
+    # A response that lags by 40 ms is still matched to its peak.
+    late = m.peak_responses(ref, gait(t - 0.04), DT, period=1.0)
+    assert late["peak_ratio"] == pytest.approx(1.0, abs=1e-3)
+    assert late["overshoot"] == pytest.approx(0.0, abs=1e-6)
+    # Without a period only the mean; a flat reference has no peaks.
+    assert "peak1_ratio" not in m.peak_responses(ref, force, DT)
+    assert math.isnan(m.peak_responses(np.full(100, 5.0), np.zeros(100), DT)["peak_ratio"])
+
+
+def test_command_effort_and_confidence_interval():
+    effort = m.command_effort(np.array([1.0, -1.0, 2.0, 2.0]))
+    assert effort == {"mean_abs_command": 1.5, "mean_abs_dcommand": pytest.approx(5.0 / 3.0)}
+    mean, half = m.mean_ci([1.0, 2.0, 3.0, 4.0])
+    # t(0.975, 3) = 3.1824; s = 1.2910; n = 4.
+    assert mean == 2.5
+    assert half == pytest.approx(3.18245 * 1.290994 / 2.0, rel=1e-4)
+    assert math.isnan(m.mean_ci([1.0])[1])
+    assert m.mean_ci([1.0, math.nan, 3.0])[0] == 2.0
+
+
+TINY = {"mu_theta": [0.56, 1.2], "spring_stiffness": [1e4], "references": ["knee"], "seeds": 2}
+
+
+def test_tiny_grid_writes_every_output_and_reruns_identically(tmp_path):
+    grid = Grid.from_dict({**TINY, "heldout": 2})
+    specs = ["baseline:ffpd", "baseline:dob_ffpd", "pretrained:residual_ppo"]
+    meta = run_benchmark(specs, grid, tmp_path / "a", progress=False)
+    files = {p.name for p in (tmp_path / "a").iterdir()}
+    assert {
+        "results.csv",
+        "metadata.json",
+        "report.md",
+        "robustness.png",
+        "improvement_heatmap.png",
+        "knee_traces.png",
+    } <= files
+    lines = (tmp_path / "a" / "results.csv").read_text().splitlines()
+    assert len(lines) == 1 + 3 * (2 * 2 + 2)
+    header = lines[0].split(",")
+    for col in (
+        "policy",
+        "mu_theta",
+        "spring_stiffness",
+        "seed",
+        "ood",
+        "rmse",
+        "lag_ms",
+        "peak1_ratio",
+        "overshoot",
+        "mean_abs_dcommand",
+        "terminated",
+    ):
+        assert col in header
+    # μΘ = 1.2 lies beyond the training range: marked out of distribution.
+    ood = header.index("ood")
+    mu = header.index("mu_theta")
+    group = header.index("group")
+    for line in lines[1:]:
+        cells = line.split(",")
+        if cells[group] == "grid":
+            assert cells[ood] == str(float(cells[mu]) > 1.0)
+    saved = json.loads((tmp_path / "a" / "metadata.json").read_text())
+    assert saved["grid"]["mu_theta"] == [0.56, 1.2]
+    assert saved["git"]["commit"] is None or len(saved["git"]["commit"]) == 40
+    assert {p["label"] for p in meta["policies"]} == {"FFPD", "DOB+FFPD", "residual_ppo"}
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert "1.2 †" in report and "Δ RMSE vs DOB+FFPD" in report
+    run_benchmark(specs, grid, tmp_path / "b", progress=False, figures=False)
+    assert (tmp_path / "b" / "results.csv").read_bytes() == (
+        tmp_path / "a" / "results.csv"
+    ).read_bytes()
+
+
+def test_heldout_set_is_that_of_agents_evaluate():
+    from agents.evaluate import evaluate
+    from agents.evaluate import load_policy as load_eval
+
+    policy, env_id, kwargs = load_eval("baseline:dob_ffpd", None)
+    expected = evaluate(policy, env_id, kwargs, 3, nominal=False)["per_episode_rmse"]
+    conditions = Grid.from_dict({**TINY, "heldout": 3}).conditions()
+    held = [c for c in conditions if c.group == "heldout"]
+    rows = run_policy(load_policy("baseline:dob_ffpd"), held).rows
+    assert [r["rmse"] for r in rows] == pytest.approx(expected, rel=1e-12)
+
+
+def test_policies_see_the_same_conditions_whatever_else_runs():
+    grid = Grid.from_dict({**TINY, "heldout": 1})
+    alone = run_policy(load_policy("baseline:pd"), grid.conditions()).rows
+    again = run_policy(load_policy("baseline:pd"), grid.conditions()[::-1]).rows[::-1]
+    assert [r["rmse"] for r in alone] == [r["rmse"] for r in again]
+
+
+@pytest.mark.parametrize(
+    ("spec", "match"),
+    [
+        ("dob_ffpd", "unknown policy spec"),
+        ("baseline:lqr", "unknown preset 'lqr'"),
+        ("torch:model.pt", "unknown policy scheme 'torch'"),
+        ("sb3:no/such/model.zip", "does not exist"),
+        ("pretrained:nope", "no pretrained model 'nope'"),
+        ("=baseline:p", "empty label"),
+    ],
+)
+def test_bad_policy_specs_are_clear_errors(spec, match):
+    with pytest.raises(BenchError, match=match):
+        load_policy(spec)
+
+
+def test_a_model_without_config_or_corrupt_is_a_clear_error(tmp_path):
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"not a zip")
+    with pytest.raises(BenchError, match="config.yml"):
+        load_policy(f"sb3:{model}")
+    (tmp_path / "config.yml").write_text("algo: ppo\nenv_id: exo_env/BowdenForce-v0\n")
+    with pytest.raises(BenchError, match="cannot load"):
+        load_policy(f"sb3:{model}")
+    (tmp_path / "config.yml").write_text("algo: a2c\nenv_id: exo_env/BowdenForce-v0\n")
+    with pytest.raises(BenchError, match="unknown algo 'a2c'"):
+        load_policy(f"sb3:{model}")
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("mu_theta: [0.2, 0.5]\nfriction: 3\n", r"unknown key\(s\) \['friction'\]"),
+        ("mu_theta: 0.5\n", "mu_theta must be a non-empty list"),
+        ("mu_theta: [0.2, -1]\n", r"mu_theta value -1 must be a number in \[0.0, 3.0\]"),
+        ("spring_stiffness: [1e4, 1e4]\n", "repeated"),
+        ("references: [knee, walk]\n", "unknown reference 'walk'"),
+        ("seeds: 0\n", r"seeds must be an integer in \[1, 100000\]"),
+        ("heldout: 2.5\n", "heldout must be an integer"),
+        ("- 1\n- 2\n", "must hold a mapping"),
+        ("mu_theta: [0.2\n", "not valid YAML"),
+    ],
+)
+def test_malformed_grid_files_are_clear_errors(tmp_path, text, match):
+    path = tmp_path / "grid.yml"
+    path.write_text(text)
+    with pytest.raises(BenchError, match=match):
+        Grid.from_yaml(path)
+
+
+def test_cli_reports_bad_input_as_usage_errors(tmp_path, capsys):
+    for argv, match in (
+        (["--policy", "baseline:lqr"], "unknown preset"),
+        (["--grid", str(tmp_path / "missing.yml")], "does not exist"),
+        (["--mu-theta", "low"], "--mu-theta takes numbers"),
+        (["--policy", "baseline:p", "--policy", "baseline:p"], "labels must differ"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main([*argv, "--out", str(tmp_path / "x"), "--no-progress"])
+        assert exit_info.value.code == 2
+        assert match in capsys.readouterr().err
+
+
+def test_cli_runs_a_grid_file_and_prints_the_table(tmp_path, capsys):
+    path = tmp_path / "grid.yml"
+    path.write_text("mu_theta: [0.4]\nspring_stiffness: [30000]\nreferences: [hip]\nseeds: 1\n")
+    main(
+        [
+            "--grid",
+            str(path),
+            "--heldout",
+            "0",
+            "--policy",
+            "baseline:dob_ffpd",
+            "--policy",
+            "mine=baseline:ffpd",
+            "--out",
+            str(tmp_path / "run"),
+            "--no-progress",
+            "--no-figures",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert "| mine | classical |" in out and "report.md" in out
+    rows = (tmp_path / "run" / "results.csv").read_text().splitlines()
+    assert len(rows) == 3
