@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from agents.train import TEST_SEED
 
@@ -31,25 +30,16 @@ def load_policy(spec: str, env_id: str | None) -> tuple[Any, str, dict[str, Any]
 
         env_id = env_id or "exo_env/BowdenForce-v0"
         return make_policy(spec.split(":", 1)[1]), env_id, {"randomize": True}
-    path = Path(spec)
-    if not path.is_file():
-        raise SystemExit(f"error: model file {str(path)!r} does not exist")
-    config_path = path.parent / "config.yml"
-    if not config_path.is_file():
-        raise SystemExit(f"error: {str(config_path)!r} is missing: cannot tell the model's env id")
-    config = yaml.safe_load(config_path.read_text())
-    if env_id is not None and env_id != config["env_id"]:
-        raise SystemExit(f"error: the model was trained on {config['env_id']!r}, not on {env_id!r}")
-    from stable_baselines3 import PPO, SAC, TD3
+    from exo_bench.policies import BenchError
+    from exo_bench.policies import load_policy as load_bench_policy
 
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[config["algo"]]
     try:
-        model = cls.load(path, device="cpu")
-    except Exception as err:  # a corrupt or foreign zip
-        raise SystemExit(
-            f"error: cannot load {str(path)!r} as a {config['algo']} model: {err}"
-        ) from None
-    return model, config["env_id"], dict(config["hyperparams"].get("env_kwargs") or {})
+        policy = load_bench_policy(f"sb3:{spec}")
+    except BenchError as err:
+        raise SystemExit(f"error: {err}") from None
+    if env_id is not None and env_id != policy.env_id:
+        raise SystemExit(f"error: the model was trained on {policy.env_id!r}, not on {env_id!r}")
+    return policy.predictor, policy.env_id, dict(policy.env_kwargs)
 
 
 def evaluate(

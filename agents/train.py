@@ -138,6 +138,15 @@ ALGO_KEYS = {
 }
 
 
+def normalize_flags(value: Any) -> tuple[bool, bool]:
+    """``(norm_obs, norm_reward)`` of the ``normalize`` setting: ``true`` (both), ``"reward"``
+    (returns only: the policy then needs no statistics at inference) or ``"obs"``."""
+    table = {True: (True, True), "reward": (False, True), "obs": (True, False)}
+    if value not in table or isinstance(value, int) and not isinstance(value, bool):
+        raise SystemExit(f"error: normalize must be false, true, 'reward' or 'obs', got {value!r}")
+    return table[value]
+
+
 def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: str | None):
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
@@ -199,8 +208,11 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
     env = make_env(env_id, n_envs, seed * TRAIN_SEED_STRIDE, env_kwargs)
     eval_env = make_env(env_id, min(n_envs, args.eval_episodes), EVAL_SEED, env_kwargs)
     if config.get("normalize"):
-        env = VecNormalize(env, gamma=config.get("gamma", 0.99))
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+        norm_obs, norm_reward = normalize_flags(config["normalize"])
+        env = VecNormalize(
+            env, gamma=config.get("gamma", 0.99), norm_obs=norm_obs, norm_reward=norm_reward
+        )
+        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm_obs, norm_reward=False)
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     if resume is not None:
         if config.get("normalize"):

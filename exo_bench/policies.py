@@ -188,15 +188,39 @@ def _sb3(path: Path, spec: str) -> Policy:
     except Exception as err:  # a corrupt or foreign zip
         raise BenchError(f"cannot load {str(path)!r} as a {algo} model: {err}") from None
     residual = "Residual" in env_id
+    predictor: Predictor = model
+    normalize = (config.get("hyperparams") or {}).get("normalize")
+    if normalize in (True, "obs"):
+        predictor = _Normalized(model, path.parent / "vecnormalize.pkl")
     return Policy(
         label=path.parent.name,
         spec=spec,
         env_id=env_id,
         env_kwargs=env_kwargs,
-        predictor=model,
+        predictor=predictor,
         kind="residual RL" if residual else "pure RL",
         info={"algo": algo, "path": str(path)},
     )
+
+
+class _Normalized:
+    """A model trained under ``VecNormalize``: observations normalised with its saved statistics."""
+
+    def __init__(self, model: Any, stats: Path) -> None:
+        import pickle
+
+        if not stats.is_file():
+            raise BenchError(
+                f"{str(stats)!r} is missing: the model was trained on normalised observations"
+            )
+        with stats.open("rb") as f:
+            self.normalizer = pickle.load(f)  # SB3's VecNormalize, as VecNormalize.load does
+        self.model = model
+        self.observation_space = model.observation_space
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = self.normalizer.normalize_obs(observation)
+        return self.model.predict(obs, state, episode_start, deterministic)
 
 
 def bind(policy: Policy, env: Any) -> None:

@@ -119,3 +119,38 @@ def test_pretrained_agents_load_and_evaluate_on_the_test_set(name):
     policy, env_id, kwargs = evaluate.load_policy(str(folder / "model.zip"), None)
     result = evaluate.evaluate(policy, env_id, kwargs, episodes=4, nominal=False)
     assert np.isfinite(result["rmse"]["mean"]) and result["rmse"]["mean"] < 100.0
+
+
+@pytest.mark.parametrize(("normalize", "stats"), [("reward", False), (True, True)])
+def test_normalised_training_evaluates_with_its_statistics(tmp_path, normalize, stats):
+    from exo_bench.policies import BenchError, load_policy
+
+    out = tmp_path / "norm"
+    args = ["--algo", "ppo", "--env", ENV, "--timesteps", "512", "--n-envs", "2"]
+    args += ["--set", "n_steps=256", "--set", "batch_size=128", "--set", f"normalize={normalize}"]
+    train.main(
+        [*args, "--eval-freq", "256", "--eval-episodes", "1", "--out", str(out), "--no-progress"]
+    )
+    assert (out / "vecnormalize.pkl").is_file()
+    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
+    result = evaluate.evaluate(policy, env_id, kwargs, episodes=1, nominal=True)
+    assert np.isfinite(result["rmse"]["mean"])
+    if stats:
+        (out / "vecnormalize.pkl").unlink()
+        with pytest.raises(BenchError, match="vecnormalize.pkl"):
+            load_policy(f"sb3:{out / 'model.zip'}")
+
+
+def test_bad_normalize_setting_is_a_clear_error(tmp_path):
+    with pytest.raises(SystemExit, match="normalize must be"):
+        train.main(
+            [
+                "--timesteps",
+                "256",
+                "--set",
+                "normalize=both",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
