@@ -170,6 +170,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_seed(seed)
         super().reset(seed=seed)
         params = None
         if options is not None:
@@ -195,10 +196,13 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         a = np.asarray(action)
+        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+            raise ValueError(
+                f"action must be a real number array of shape (1,), got {type(action).__name__} "
+                f"of dtype {a.dtype}"
+            )
         if a.shape != (1,):
             raise ValueError(f"action must have shape (1,), got shape {a.shape}")
-        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
-            raise ValueError(f"action must be a real number array, got dtype {a.dtype}")
         obs, reward, terminated, truncated, info = self._core.step(float(a[0]))
         if self.render_mode is not None:
             for k, values in self._history.items():
@@ -326,6 +330,16 @@ BowdenForceResidualEnv._KEYWORDS = (
     "observe_base",
     "clip_command",
 )
+
+
+def check_seed(seed: Any, name: str = "seed") -> None:
+    """A seed is ``None`` or an integer in [0, 2**64)."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer in [0, 2**64) or None, got {seed!r}")
+    if not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{name} = {int(seed)} is out of range: allowed 0 <= {name} < 2**64")
 
 
 def _bool(name: str, value: Any) -> bool:

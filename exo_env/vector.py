@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from exo_env import _core
-from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv
+from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv, check_seed
 
 #: Per-environment quantities reported in the Gymnasium vector env's ``infos``.
 INFO_KEYS = ("time", "force", "force_measured", "force_ref", "tension_motor", "speed", "command")
@@ -99,11 +99,16 @@ def _consecutive(seeds: Sequence[int | None]) -> bool:
 def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None] | None:
     if seed is None:
         return None
-    if isinstance(seed, (int, np.integer)):
-        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        check_seed(seed)
+        return [(int(seed) + i) % 2**64 for i in range(n)]
+    if isinstance(seed, (str, bytes)) or not isinstance(seed, Sequence | np.ndarray):
+        raise ValueError(f"seed must be an int, a list of {n} seeds or None, got {seed!r}")
     seeds = list(seed)
     if len(seeds) != n:
         raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
+    for i, s in enumerate(seeds):
+        check_seed(s, f"seed[{i}]")
     return seeds
 
 

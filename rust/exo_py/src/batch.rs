@@ -8,12 +8,14 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{param_overrides, to_py};
+use crate::guard::{self, Guard};
 use crate::{params_dict, CoreEnv};
 
 /// N environments of one configuration (that of a template `CoreEnv`), stepped in Rust.
 #[pyclass(module = "exo_env._core", name = "BatchCore")]
 pub struct BatchCore {
     batch: BatchEnv,
+    guard: Guard,
 }
 
 fn slice_mut<'a, T: numpy::Element>(
@@ -41,6 +43,7 @@ impl BatchCore {
     fn new(num_envs: usize, template: PyRef<'_, CoreEnv>) -> PyResult<Self> {
         Ok(Self {
             batch: BatchEnv::new(template.config().clone(), num_envs).map_err(to_py)?,
+            guard: Guard::default(),
         })
     }
 
@@ -51,6 +54,7 @@ impl BatchCore {
         let configs = templates.iter().map(|t| t.config().clone()).collect();
         Ok(Self {
             batch: BatchEnv::from_configs(configs).map_err(to_py)?,
+            guard: Guard::default(),
         })
     }
 
@@ -63,8 +67,11 @@ impl BatchCore {
         seed: Option<u64>,
     ) -> PyResult<()> {
         let obs = slice2_mut(&mut obs, "obs")?;
+        self.guard.check("batch")?;
+        let fault = self.guard.take_fault();
         let batch = &mut self.batch;
-        py.detach(|| batch.reset(seed, obs)).map_err(to_py)
+        let outcome = py.detach(|| guard::run(fault, || batch.reset(seed, obs)));
+        guard::finish(&mut self.guard, "batch", outcome)
     }
 
     /// Resets environment `index` (own `seed`, `params` fixed for the episode) into `obs_row`.
@@ -81,9 +88,17 @@ impl BatchCore {
             None => Vec::new(),
         };
         let row = slice_mut(&mut obs_row, "obs_row")?;
-        self.batch
-            .reset_one(index, seed, &overrides, row)
-            .map_err(to_py)
+        self.guard.check("batch")?;
+        let fault = self.guard.take_fault();
+        let batch = &mut self.batch;
+        let outcome = guard::run(fault, || batch.reset_one(index, seed, &overrides, row));
+        guard::finish(&mut self.guard, "batch", outcome)
+    }
+
+    /// Test hook: the next `reset`, `reset_one` or `step` panics inside the core, to exercise
+    /// the recovery (the call raises `RuntimeError` and the batch refuses further calls).
+    fn _inject_fault(&mut self) {
+        self.guard.inject_fault();
     }
 
     /// Steps every environment (same-step autoreset), writing into the given arrays.
@@ -108,8 +123,11 @@ impl BatchCore {
             truncated: slice_mut(&mut truncated, "truncated")?,
             final_obs: slice2_mut(&mut final_obs, "final_obs")?,
         };
+        self.guard.check("batch")?;
+        let fault = self.guard.take_fault();
         let batch = &mut self.batch;
-        py.detach(|| batch.step(actions, out)).map_err(to_py)
+        let outcome = py.detach(|| guard::run(fault, || batch.step(actions, out)));
+        guard::finish(&mut self.guard, "batch", outcome)
     }
 
     /// Fills arrays of per-environment quantities of the last step (or, with `final`, of the

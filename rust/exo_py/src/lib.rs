@@ -19,6 +19,7 @@ use convert::{number, settings_list, to_py, EnvKwargs};
 
 mod batch;
 mod controllers;
+mod guard;
 
 pub(crate) fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -50,6 +51,7 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
 pub(crate) struct CoreEnv {
     env: ForceEnv,
     obs: Vec<f32>,
+    guard: guard::Guard,
 }
 
 impl CoreEnv {
@@ -122,6 +124,7 @@ impl CoreEnv {
         Ok(Self {
             env: ForceEnv::new(config).map_err(to_py)?,
             obs,
+            guard: guard::Guard::default(),
         })
     }
 
@@ -137,9 +140,11 @@ impl CoreEnv {
             Some(p) => convert::param_overrides(p, "options['params']")?,
             None => Vec::new(),
         };
+        self.guard.check("environment")?;
+        let fault = self.guard.take_fault();
         let (env, obs) = (&mut self.env, &mut self.obs);
-        py.detach(|| env.reset(seed, &overrides, obs))
-            .map_err(to_py)?;
+        let outcome = py.detach(|| guard::run(fault, || env.reset(seed, &overrides, obs)));
+        guard::finish(&mut self.guard, "environment", outcome)?;
         let info = info_dict(py, self.env.info())?;
         info.set_item("params", params_dict(py, self.env.params())?)?;
         Ok((PyArray1::from_slice(py, &self.obs), info))
@@ -160,8 +165,11 @@ impl CoreEnv {
         Bound<'py, PyDict>,
     )> {
         let action = number(action, "action")?;
+        self.guard.check("environment")?;
+        let fault = self.guard.take_fault();
         let (env, obs) = (&mut self.env, &mut self.obs);
-        let out = py.detach(|| env.step(action, obs)).map_err(to_py)?;
+        let outcome = py.detach(|| guard::run(fault, || env.step(action, obs)));
+        let out = guard::finish(&mut self.guard, "environment", outcome)?;
         Ok((
             PyArray1::from_slice(py, &self.obs),
             out.reward,
@@ -169,6 +177,12 @@ impl CoreEnv {
             out.truncated,
             info_dict(py, self.env.info())?,
         ))
+    }
+
+    /// Test hook: the next `reset` or `step` panics inside the core, to exercise the recovery
+    /// (the call raises `RuntimeError` and the environment refuses further calls).
+    fn _inject_fault(&mut self) {
+        self.guard.inject_fault();
     }
 
     /// Runs one whole episode (reset with `seed`) under a controller preset (settings override
@@ -184,9 +198,8 @@ impl CoreEnv {
         let config = self.env.config().clone();
         let dt = config.control_dt * config.action_repeat as f64;
         let mut ctrl = preset::build(controller, dt, &settings_list(settings)?).map_err(to_py)?;
-        let trace = py
-            .detach(|| run_episode(&config, ctrl.as_mut(), seed))
-            .map_err(to_py)?;
+        let outcome = py.detach(|| guard::run(false, || run_episode(&config, ctrl.as_mut(), seed)));
+        let trace = guard::finish(&mut guard::Guard::default(), "rollout", outcome)?;
         let d = PyDict::new(py);
         for (name, values) in [
             ("time", &trace.time),
