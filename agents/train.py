@@ -10,9 +10,12 @@ overrides one, the value parsed as YAML). Training runs on a batched ``RustVecEn
 runs on held-out validation conditions — randomised episodes whose seeds (from 10⁹ up) never
 occur in training (training environment ``i`` of seed ``s`` starts from ``s·10⁴ + i``) — and
 keeps the best model; ``agents.evaluate`` tests on another held-out set (seeds from 2·10⁹).
-Checkpoints (with replay buffer and normaliser statistics), tensorboard logs, a progress bar,
-and the resolved config next to the model; ``--resume`` continues a checkpoint with its step
-count.
+Checkpoints (with replay buffer and normaliser statistics, each written to a temporary file and
+renamed, so a checkpoint is complete or absent), tensorboard logs, a progress bar, and the
+resolved config next to the model; ``--resume`` continues a checkpoint with its step count,
+replay buffer, normaliser and evaluation log (``--timesteps`` sets a new total). SIGINT or
+SIGTERM stops training at the next step, saves a checkpoint, prints the ``--resume`` command
+and exits with status 128 + the signal number.
 
 Residual-learning practice (Silver et al. 2018, "Residual Policy Learning"): with
 ``zero_init_actor`` the actor's last layer starts at zero, so a residual agent starts exactly at
@@ -181,16 +184,25 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
 def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
     import torch
     from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.checkpoints import AtomicCheckpoint, StopOnSignal, atomic_write, save_checkpoint
 
     torch.set_num_threads(args.threads)
     resume = Path(args.resume) if args.resume else None
     if resume is not None:
         out = resume.parent.parent
+        if not resume.is_file():
+            raise SystemExit(f"error: checkpoint {str(resume)!r} does not exist")
+        checkpoint_steps(resume)
+        if not (out / "config.yml").is_file():
+            raise SystemExit(f"error: {str(out / 'config.yml')!r} is missing: not a training run")
         saved = yaml.safe_load((out / "config.yml").read_text())
         algo, env_id, seed = saved["algo"], saved["env_id"], saved["seed"]
         config = saved["hyperparams"]
+        if args.timesteps is not None:
+            config["n_timesteps"] = args.timesteps
         previous_wall = float(saved.get("wall_time_s", 0.0))
     else:
         previous_wall = 0.0
@@ -215,35 +227,30 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm_obs, norm_reward=False)
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     if resume is not None:
-        if config.get("normalize"):
-            stats = _sibling(resume, "vecnormalize")
-            env = VecNormalize.load(str(stats), env.venv)
-        model = cls.load(resume, env=env, device="cpu")
-        buffer = _sibling(resume, "replay_buffer")
-        if hasattr(model, "load_replay_buffer") and buffer.exists():
-            model.load_replay_buffer(buffer)
+        model = load_checkpoint(cls, resume, env, bool(config.get("normalize")))
+        env = model.get_env()
         print(f"resuming {resume} at {model.num_timesteps} steps")
     else:
         model = build_model(algo, config, env, seed, str(out / "tensorboard"))
     total = int(config["n_timesteps"])
     every = max(args.eval_freq // n_envs, 1)
+    evaluation = EvalCallback(
+        eval_env,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=every,
+        best_model_save_path=str(out),
+        log_path=str(out / "eval"),
+        deterministic=True,
+        verbose=0,
+    )
+    if resume is not None:
+        continue_evaluations(evaluation, out / "eval" / "evaluations.npz", model.num_timesteps)
+    stop = StopOnSignal()
     callbacks = CallbackList(
         [
-            CheckpointCallback(
-                save_freq=max(args.checkpoint_freq // n_envs, 1),
-                save_path=str(out / "checkpoints"),
-                save_replay_buffer=algo != "ppo",
-                save_vecnormalize=bool(config.get("normalize")),
-            ),
-            EvalCallback(
-                eval_env,
-                n_eval_episodes=args.eval_episodes,
-                eval_freq=every,
-                best_model_save_path=str(out),
-                log_path=str(out / "eval"),
-                deterministic=True,
-                verbose=0,
-            ),
+            AtomicCheckpoint(max(args.checkpoint_freq // n_envs, 1), out / "checkpoints"),
+            evaluation,
+            stop,
         ]
     )
     resolved = {
@@ -256,7 +263,7 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
         "eval_seeds": f"held-out: env i starts from seed {EVAL_SEED} + i",
         "versions": _versions(),
     }
-    (out / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    write_config(out, resolved)
     start = time.perf_counter()
     remaining = max(total - model.num_timesteps, 0)
     model.learn(
@@ -267,12 +274,26 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
         tb_log_name=algo,
     )
     wall = time.perf_counter() - start
-    model.save(out / "model.zip")
-    if config.get("normalize"):
-        env.save(str(out / "vecnormalize.pkl"))
     resolved["wall_time_s"] = round(wall + previous_wall, 1)
     resolved["timesteps"] = int(model.num_timesteps)
-    (out / "config.yml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    if stop.received is not None:
+        checkpoint = save_checkpoint(model, out / "checkpoints")
+        resolved["interrupted"] = {
+            "signal": signal_name(stop.received),
+            "checkpoint": str(checkpoint),
+        }
+        write_config(out, resolved)
+        print(
+            f"{signal_name(stop.received)}: stopped at {model.num_timesteps} steps; checkpoint "
+            f"{checkpoint}; continue with --resume {checkpoint}",
+            file=sys.stderr,
+        )
+        raise SystemExit(128 + stop.received)
+    atomic_write(out / "model.zip", model.save)
+    if config.get("normalize"):
+        atomic_write(out / "vecnormalize.pkl", lambda p: env.save(str(p)))
+    resolved.pop("interrupted", None)
+    write_config(out, resolved)
     print(
         json.dumps(
             {
@@ -285,12 +306,75 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
     return out / "model.zip"
 
 
-def _sibling(checkpoint: Path, kind: str) -> Path:
-    """The replay buffer or normaliser saved with a CheckpointCallback checkpoint."""
-    steps = checkpoint.stem.split("_")[-2]
-    prefix = checkpoint.stem.rsplit("_", 2)[0]
-    suffix = "pkl"
-    return checkpoint.with_name(f"{prefix}_{kind}_{steps}_steps.{suffix}")
+def signal_name(signum: int) -> str:
+    import signal
+
+    return signal.Signals(signum).name
+
+
+def write_config(out: Path, resolved: dict[str, Any]) -> None:
+    from agents.checkpoints import atomic_write
+
+    text = yaml.safe_dump(resolved, sort_keys=False)
+    atomic_write(out / "config.yml", lambda p: p.write_text(text))
+
+
+def checkpoint_steps(path: Path) -> int:
+    """The step count in a checkpoint's name (``rl_model_<steps>_steps.zip``)."""
+    parts = path.stem.split("_")
+    if len(parts) < 4 or parts[-1] != "steps" or not parts[-2].isdigit():
+        raise SystemExit(
+            f"error: {str(path)!r} is not a checkpoint (expected rl_model_<steps>_steps.zip)"
+        )
+    return int(parts[-2])
+
+
+def load_checkpoint(cls, path: Path, env, normalize: bool):
+    """The model of checkpoint ``path`` on ``env`` with its replay buffer and normaliser;
+    ``SystemExit`` with a clear message for a missing, truncated or foreign file."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.checkpoints import checkpoint_paths
+
+    if not path.is_file():
+        raise SystemExit(f"error: checkpoint {str(path)!r} does not exist")
+    steps = checkpoint_steps(path)
+    side = checkpoint_paths(path.parent, steps)
+    try:
+        if normalize:
+            if not side["vecnormalize"].is_file():
+                raise SystemExit(
+                    f"error: {str(side['vecnormalize'])!r} is missing for {str(path)!r}"
+                )
+            env = VecNormalize.load(str(side["vecnormalize"]), env.venv)
+        model = cls.load(path, env=env, device="cpu")
+        if hasattr(model, "load_replay_buffer"):
+            if not side["replay_buffer"].is_file():
+                raise SystemExit(
+                    f"error: {str(side['replay_buffer'])!r} is missing for {str(path)!r}"
+                )
+            model.load_replay_buffer(side["replay_buffer"])
+    except SystemExit:
+        raise
+    except Exception as err:  # a truncated or foreign file: zipfile, pickle or torch errors
+        raise SystemExit(
+            f"error: cannot resume from {str(path)!r}: the checkpoint is truncated or corrupt "
+            f"({type(err).__name__}: {err})"
+        ) from None
+    return model
+
+
+def continue_evaluations(callback, log: Path, steps: int) -> None:
+    """Starts ``callback``'s evaluation log from the run's earlier evaluations (up to ``steps``)."""
+    if not log.is_file():
+        return
+    data = np.load(log)
+    keep = data["timesteps"] <= steps
+    callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
+    callback.evaluations_results = [list(r) for r in data["results"][keep]]
+    callback.evaluations_length = [list(n) for n in data["ep_lengths"][keep]]
+    if callback.evaluations_results:
+        callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
 
 
 def _versions() -> dict[str, str]:

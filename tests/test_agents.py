@@ -154,3 +154,29 @@ def test_bad_normalize_setting_is_a_clear_error(tmp_path):
                 "--no-progress",
             ]
         )
+
+
+def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    params = []
+    for name in ("a", "b"):
+        args = ["--algo", "ppo", "--env", ENV, "--seed", "3", "--timesteps", "512"]
+        args += ["--n-envs", "2", "--set", "n_steps=128", "--set", "batch_size=64"]
+        train.main(
+            [
+                *args,
+                "--eval-freq",
+                "256",
+                "--eval-episodes",
+                "1",
+                "--out",
+                str(tmp_path / name),
+                "--no-progress",
+            ]
+        )
+        params.append(PPO.load(tmp_path / name / "model.zip", device="cpu").policy.state_dict())
+    assert params[0].keys() == params[1].keys()
+    for key in params[0]:
+        assert torch.equal(params[0][key], params[1][key]), key

@@ -1,0 +1,106 @@
+"""Safe training runs: SIGINT/SIGTERM save a checkpoint, --resume continues it, and a corrupt
+checkpoint is a clear error that never replaces the last good one."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from agents import train
+
+ENV = "exo_env/BowdenForceResidual-v0"
+
+
+def start(out: Path, algo: str, normalize: str) -> subprocess.Popen:
+    args = [sys.executable, "-m", "agents.train", "--algo", algo, "--env", ENV, "--seed", "2"]
+    args += ["--timesteps", "1000000", "--n-envs", "2", "--eval-freq", "256"]
+    args += ["--eval-episodes", "1", "--checkpoint-freq", "512", "--no-progress"]
+    args += ["--set", f"normalize={normalize}", "--set", "batch_size=64"]
+    if algo == "ppo":
+        args += ["--set", "n_steps=128"]
+    else:
+        args += ["--set", "learning_starts=128"]
+    return subprocess.Popen([*args, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+
+
+def _unpickle(path: Path):
+    import pickle
+
+    with path.open("rb") as f:
+        return pickle.load(f)
+
+
+def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        assert time.monotonic() < deadline, f"{path} never appeared"
+        time.sleep(0.2)
+
+
+@pytest.mark.parametrize(("algo", "sig"), [("sac", signal.SIGINT), ("ppo", signal.SIGTERM)])
+def test_signal_saves_a_checkpoint_and_resume_continues(tmp_path, algo, sig):
+    out = tmp_path / "run"
+    proc = start(out, algo, "true")
+    # Interrupt after the second evaluation, so that the log has something to continue.
+    wait_for(out / "checkpoints" / "rl_model_512_steps.zip", proc)
+    wait_for(out / "eval" / "evaluations.npz", proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err and f"{sig.name}: stopped at" in err
+    config = yaml.safe_load((out / "config.yml").read_text())
+    checkpoint = Path(config["interrupted"]["checkpoint"])
+    steps = config["timesteps"]
+    assert checkpoint.is_file() and checkpoint.name == f"rl_model_{steps}_steps.zip"
+    assert not list((out / "checkpoints").glob(".*partial*"))
+    before = np.load(out / "eval" / "evaluations.npz")["timesteps"]
+
+    from stable_baselines3 import PPO, SAC
+
+    cls = {"sac": SAC, "ppo": PPO}[algo]
+    stats = _unpickle(out / "checkpoints" / f"rl_model_vecnormalize_{steps}_steps.pkl")
+    train.main(
+        ["--resume", str(checkpoint), "--timesteps", str(steps + 512), "--no-progress"]
+        + ["--eval-freq", "256", "--eval-episodes", "1"]
+    )
+    final = yaml.safe_load((out / "config.yml").read_text())
+    assert "interrupted" not in final
+    assert final["timesteps"] >= steps + 512 > steps
+    after = np.load(out / "eval" / "evaluations.npz")["timesteps"]
+    np.testing.assert_array_equal(after[: len(before)], before)  # the log continues
+    assert after[-1] > before[-1]
+    model = cls.load(out / "model.zip", device="cpu")
+    assert model.num_timesteps == final["timesteps"]
+    resumed = _unpickle(out / "vecnormalize.pkl")
+    assert resumed.obs_rms.count > stats.obs_rms.count  # normaliser statistics carried on
+    if algo == "sac":
+        last = sorted((out / "checkpoints").glob("rl_model_replay_buffer_*"))
+        assert last, "the replay buffer is checkpointed"
+
+
+def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path):
+    out = tmp_path / "run"
+    args = ["--algo", "ppo", "--env", ENV, "--timesteps", "512", "--n-envs", "2"]
+    args += ["--set", "n_steps=128", "--set", "batch_size=64", "--checkpoint-freq", "256"]
+    train.main(
+        [*args, "--eval-freq", "256", "--eval-episodes", "1", "--out", str(out), "--no-progress"]
+    )
+    good = out / "checkpoints" / "rl_model_512_steps.zip"
+    truncated = out / "checkpoints" / "rl_model_768_steps.zip"
+    truncated.write_bytes(good.read_bytes()[:1000])
+    snapshot = {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()}
+    with pytest.raises(SystemExit, match="the checkpoint is truncated or corrupt"):
+        train.main(["--resume", str(truncated), "--no-progress"])
+    assert {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()} == snapshot
+    with pytest.raises(SystemExit, match="does not exist"):
+        train.main(["--resume", str(out / "checkpoints" / "rl_model_9_steps.zip")])
+    with pytest.raises(SystemExit, match="not a checkpoint"):
+        train.main(["--resume", str(out / "model.zip"), "--no-progress"])
