@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint bench bench-docs friction bench-rust bench-throughput reproduce tune clean
+.PHONY: all build test test-rust test-python lint bench bench-docs friction stress bench-rust bench-throughput reproduce tune clean
 
 all: build
 
@@ -67,6 +67,10 @@ tune: build
 bench-throughput: build
 	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,peers
 	$(PY) -m benchmarks.throughput
+
+# Stress run: 100,000 randomised episodes over the validated space and one 10^7-step episode.
+stress: build
+	$(PY) -m benchmarks.stress
 
 # Criterion benchmark of one control step.
 bench-rust:

@@ -220,7 +220,7 @@ impl EnvConfig {
             ));
         }
         if let Some(s) = self.episode_seconds {
-            check_range("episode_seconds", s, self.control_dt, 3600.0)?;
+            check_range("episode_seconds", s, self.control_dt, 1.0e5)?;
         }
         check_integer("action_repeat", self.action_repeat as f64, 1.0, 1000.0)?;
         check_range("force_scale", self.force_scale, 1e-3, 1e5)?;

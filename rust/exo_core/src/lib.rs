@@ -30,6 +30,7 @@ pub mod reference;
 pub mod rollout;
 pub mod sensors;
 pub mod servo;
+pub mod stress;
 
 pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome};
 pub use error::{Error, Result};

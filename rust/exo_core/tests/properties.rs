@@ -3,32 +3,14 @@
 
 use exo_core::env::{EnvConfig, ForceEnv, Pretension};
 use exo_core::params::{PlantParams, PARAM_SPECS};
+use exo_core::stress::validated_space_params;
 use proptest::prelude::*;
 
-/// A parameter set drawn over each parameter's whole validated range (log-uniform where the
-/// range spans more than two decades), with damping kept below its limit.
+/// A parameter set drawn over each parameter's whole validated range (see
+/// [`exo_core::stress::validated_space_params`]).
 fn params_strategy() -> impl Strategy<Value = PlantParams> {
     proptest::collection::vec(0.0f64..=1.0, PARAM_SPECS.len()).prop_map(|u| {
-        let mut p = PlantParams::default();
-        for (i, spec) in PARAM_SPECS.iter().enumerate() {
-            let v = if spec.name == "damping" {
-                continue;
-            } else if spec.min > 0.0 && spec.max / spec.min > 100.0 {
-                (spec.min.ln() + u[i] * (spec.max.ln() - spec.min.ln())).exp()
-            } else {
-                spec.min + u[i] * (spec.max - spec.min)
-            };
-            let v = if spec.integer { v.round() } else { v };
-            if let Err(e) = p.set_index(i, v.clamp(spec.min, spec.max)) {
-                panic!("{e}");
-            }
-        }
-        let limit = 2.0 * p.loop_zeta * p.loop_omega_n * p.inertia;
-        let u_damping = u[PARAM_SPECS
-            .iter()
-            .position(|s| s.name == "damping")
-            .unwrap()];
-        p.damping = (0.99 * u_damping * limit).min(1.0);
+        let p = validated_space_params(&u);
         p.validate().unwrap();
         p
     })

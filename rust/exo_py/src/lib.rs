@@ -20,6 +20,7 @@ use convert::{number, settings_list, to_py, EnvKwargs};
 mod batch;
 mod controllers;
 mod guard;
+mod stress;
 
 pub(crate) fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -361,6 +362,7 @@ fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
     controllers::register(m)?;
+    stress::register(m)?;
     m.add_class::<batch::BatchCore>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(training_ranges, m)?)?;
