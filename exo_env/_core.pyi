@@ -19,6 +19,8 @@ __all__ = [
     "preset_names",
     "preset_settings",
     "robust_stability",
+    "stress_episodes",
+    "stress_long",
     "training_ranges",
 ]
 
