@@ -196,3 +196,20 @@ def test_conditions_must_agree_on_the_observation():
         BowdenForceVectorEnv(conditions=[{}, {"preview": [0.01]}])
     with pytest.raises(ValueError, match="at least one"):
         BowdenForceVectorEnv(conditions=[])
+
+
+def test_results_are_identical_across_processes_and_batch_sizes():
+    """The same seed gives the same trajectory in another process, and environment i of a
+    large batch (stepped in parallel) equals environment i of a small one (stepped serially)."""
+    assert run_batch(2) == run_batch(2)
+    small = RustVecEnv(num_envs=3, seed=3, randomize=True, episode_seconds=0.05)
+    large = RustVecEnv(num_envs=300, seed=3, randomize=True, episode_seconds=0.05)
+    o_small, o_large = small.reset(), large.reset()
+    np.testing.assert_array_equal(o_small, o_large[:3])
+    for k in range(150):
+        a = (0.3 * np.sin(0.1 * k + np.arange(300))).astype(np.float32)[:, None]
+        o_small, r_small, d_small, _ = small.step(a[:3])
+        o_large, r_large, d_large, _ = large.step(a)
+        np.testing.assert_array_equal(o_small, o_large[:3])
+        np.testing.assert_array_equal(r_small, r_large[:3])
+        np.testing.assert_array_equal(d_small, d_large[:3])
