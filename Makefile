@@ -18,9 +18,9 @@ $(VENV)/.venv:
 	touch $@
 
 # The Rust extension exo_env._core, built and installed in development (editable) mode into
-# .venv together with the runtime, train and dev dependencies.
+# .venv together with the runtime, train, dev and sweep (Ray) dependencies.
 $(VENV)/.built: $(VENV)/.venv $(RUST_SOURCES) pyproject.toml
-	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,sweep
 	touch $@
 
 build: $(VENV)/.built
@@ -65,7 +65,7 @@ tune: build
 
 # Throughput against peer environments (docs/performance.md); installs the `peers` extra.
 bench-throughput: build
-	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,peers
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,sweep,peers
 	$(PY) -m benchmarks.throughput
 
 # Stress run: 100,000 randomised episodes over the validated space and one 10^7-step episode.

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
@@ -75,7 +76,7 @@ class AtomicCheckpoint(BaseCallback):
 
 class StopOnSignal(BaseCallback):
     """Stops training at the next step after SIGINT or SIGTERM (handlers installed while
-    training runs; the previous ones are restored after)."""
+    training runs in the main thread; the previous ones are restored after)."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -88,6 +89,8 @@ class StopOnSignal(BaseCallback):
         self.received = signum
 
     def _on_training_start(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return  # signals reach the main thread only (a Ray Tune trial runs in another one)
         for s in self.SIGNALS:
             self._previous[s] = signal.signal(s, self._handler)
 

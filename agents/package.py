@@ -52,30 +52,29 @@ def curve(run: Path, path: Path, label: str) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path)
-    p.add_argument("--name", required=True)
-    p.add_argument("--episodes", type=int, default=64)
-    args = p.parse_args(argv)
+def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
+    """Evaluates ``runs`` (seeds of one configuration) on the test set beside DOB+FFPD and
+    writes the best one by final validation return to ``out`` with its model card; returns the
+    summary (also in ``out/results.json``)."""
     rows = []
-    for run in args.runs:
+    for run in runs:
         policy, env_id, kwargs = load_policy(str(run / "model.zip"), None)
-        result = evaluate(policy, env_id, kwargs, args.episodes, nominal=False)
+        result = evaluate(policy, env_id, kwargs, episodes, nominal=False)
         config = yaml.safe_load((run / "config.yml").read_text())
         validation = float(np.load(run / "eval" / "evaluations.npz")["results"][-1].mean())
         rows.append({"run": str(run), "config": config, "test": result, "validation": validation})
     base_policy, _, _ = load_policy("baseline:dob_ffpd", "exo_env/BowdenForce-v0")
     base_kwargs = {k: v for k, v in rows[0]["config"]["hyperparams"]["env_kwargs"].items()}
     base_kwargs.pop("residual_scale", None)
-    base = evaluate(base_policy, "exo_env/BowdenForce-v0", base_kwargs, args.episodes, False)
+    base = evaluate(base_policy, "exo_env/BowdenForce-v0", base_kwargs, episodes, False)
     best = max(rows, key=lambda r: r["validation"])
-    out = PRETRAINED / args.name
     out.mkdir(parents=True, exist_ok=True)
     run = Path(best["run"])
     shutil.copy(run / "model.zip", out / "model.zip")
     shutil.copy(run / "config.yml", out / "config.yml")
-    curve(run, out / "training_curve.png", f"{args.name}: {run.name}")
+    if (run / "vecnormalize.pkl").is_file():
+        shutil.copy(run / "vecnormalize.pkl", out / "vecnormalize.pkl")
+    curve(run, out / "training_curve.png", f"{name}: {run.name}")
     rmse = [r["test"]["rmse"]["mean"] for r in rows]
     mean, ci = _mean_ci(rmse)
     paired = [
@@ -83,11 +82,11 @@ def main(argv: list[str] | None = None) -> None:
         for r in rows
     ]
     summary = {
-        "name": args.name,
+        "name": name,
         "env_id": best["config"]["env_id"],
         "algo": best["config"]["algo"],
         "shipped_run": run.name,
-        "test_episodes": args.episodes,
+        "test_episodes": episodes,
         "dob_ffpd": {
             "rmse": base["rmse"],
             "max_error": base["max_error"],
@@ -111,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     }
     (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
     lines = [
-        f"# Model card: `{args.name}`",
+        f"# Model card: `{name}`",
         "",
         f"- **What**: {best['config']['algo'].upper()} on `{best['config']['env_id']}` "
         f"(`{json.dumps(best['config']['hyperparams']['env_kwargs'])}`), run `{run.name}`.",
@@ -123,9 +122,9 @@ def main(argv: list[str] | None = None) -> None:
         "`i` of seed `s` starts from seed `s·10⁴ + i`.",
         "- **Model selection**: none beyond the run itself; the shipped seed is the one with the "
         "best final validation return (validation seeds from 10⁹).",
-        f"- **Evaluation**: {args.episodes} held-out test episodes (seeds from 2·10⁹), the same "
+        f"- **Evaluation**: {episodes} held-out test episodes (seeds from 2·10⁹), the same "
         "conditions for every policy (`python -m agents.evaluate MODEL --episodes "
-        f"{args.episodes}`).",
+        f"{episodes}`).",
         "",
         "| policy | force RMSE (N) | max \\|error\\| (N) | safety terminations | training time |",
         "|---|---|---|---|---|",
@@ -150,7 +149,17 @@ def main(argv: list[str] | None = None) -> None:
         "",
     ]
     (out / "README.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path)
+    p.add_argument("--name", required=True)
+    p.add_argument("--episodes", type=int, default=64)
+    args = p.parse_args(argv)
+    package(args.runs, args.name, PRETRAINED / args.name, args.episodes)
+    print((PRETRAINED / args.name / "README.md").read_text())
 
 
 if __name__ == "__main__":

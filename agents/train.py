@@ -59,8 +59,22 @@ def load_hyperparams(algo: str, env_id: str, overrides: list[str] | None = None)
         if "=" not in item:
             raise SystemExit(f"error: --set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        config[key] = yaml.safe_load(value)
+        set_dotted(config, key, yaml.safe_load(value))
     return config
+
+
+def set_dotted(config: dict[str, Any], key: str, value: Any) -> None:
+    """Sets ``config[key]``; a dotted key (``env_kwargs.residual_scale``) sets a nested entry."""
+    *parents, last = key.split(".")
+    node = config
+    for name in parents:
+        child = node.get(name)
+        if child is None:
+            child = node[name] = {}
+        if not isinstance(child, dict):
+            raise SystemExit(f"error: --set {key}: {name!r} is not a mapping")
+        node = child
+    node[last] = value
 
 
 def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]):
@@ -181,7 +195,11 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
     return model
 
 
-def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
+def train(
+    args: argparse.Namespace, argv_used: list[str] | None = None, after_eval: Any = None
+) -> Path:
+    """Trains as the command line says; ``after_eval`` (an SB3 callback) runs after every
+    evaluation (``self.parent`` is the ``EvalCallback``). Returns the final model's path."""
     import torch
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
@@ -242,6 +260,7 @@ def train(args: argparse.Namespace, argv_used: list[str] | None = None) -> Path:
         log_path=str(out / "eval"),
         deterministic=True,
         verbose=0,
+        callback_after_eval=after_eval,
     )
     if resume is not None:
         continue_evaluations(evaluation, out / "eval" / "evaluations.npz", model.num_timesteps)

@@ -24,7 +24,7 @@ from typing import Any
 
 from exo_bench import report
 from exo_bench.grid import Grid
-from exo_bench.harness import nan_to_none, run_policy, trace_indices
+from exo_bench.harness import nan_to_none, trace_indices
 from exo_bench.policies import REFERENCE_POLICY, BenchError, load_policy
 from exo_env.seeds import GRID_SEED, TEST_SEED
 
@@ -83,8 +83,15 @@ def run_benchmark(
     out: Path,
     progress: bool = True,
     figures: bool = True,
+    backend: str = "local",
+    chunk: int | None = None,
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Runs every policy on the grid and writes the run's files into ``out``.
+
+    ``backend`` ``"ray"`` spreads the batches (per policy, ``chunk`` conditions each; all by
+    default) over Ray workers (a cluster at ``address``, or an embedded local Ray); the CSV is
+    the same as the local backend's with the same ``chunk``.
 
     Returns the metadata (with ``summary``, the per-policy aggregates).
     """
@@ -99,26 +106,25 @@ def run_benchmark(
 
     horizon = max(BowdenForceEnv(reference=r).max_steps for r in {c.reference for c in conditions})
     out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
-    traces: dict[str, report.Trace] = {}
-    timing: dict[str, float] = {}
     from tqdm.auto import tqdm
 
+    from exo_bench import backends
+
+    n_chunks = len(backends.chunks(len(conditions), chunk))
     bar = tqdm(
-        total=horizon * len(policies),
+        total=horizon * len(policies) * n_chunks,
         desc="exo-bench",
         unit="step",
         disable=not progress,
         file=sys.stderr,
     )
-    for policy in policies:
-        bar.set_postfix_str(policy.label)
-        result = run_policy(policy, conditions, progress=bar, keep_traces=keep[:1])
-        rows.extend(result.rows)
-        timing[policy.label] = round(result.wall_s, 2)
-        if keep and keep[0] in result.traces:
-            traces[policy.label] = result.traces[keep[0]]
-    bar.close()
+    try:
+        rows, kept, timing = backends.evaluate(
+            specs, policies, conditions, keep[:1], backend, chunk, address, bar, horizon
+        )
+    finally:
+        bar.close()
+    traces = {label: t[keep[0]] for label, t in kept.items() if keep and keep[0] in t}
 
     reference_label = next((p.label for p in policies if p.spec == REFERENCE_POLICY), None)
     res = report.Results(rows, reference_label)
@@ -159,6 +165,8 @@ def run_benchmark(
         "episodes": len(rows),
         "wall_time_s": round(wall, 2),
         "policy_wall_time_s": timing,
+        "backend": backend,
+        "chunk": chunk,
         "versions": _versions(),
         "git": _git_commit(),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
@@ -301,6 +309,16 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--heldout", type=int, help="held-out randomised episodes (0: none)")
     p.add_argument("--name", default="default", help="run name: results/<name>/")
     p.add_argument("--out", type=Path, help="output folder (overrides --name)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where the batches run (ray: spread over Ray workers)",
+    )
+    p.add_argument(
+        "--chunk", type=int, metavar="N", help="conditions per batch (default: all of a policy's)"
+    )
+    p.add_argument("--address", help="Ray cluster address for --backend ray")
     p.add_argument("--doc", type=Path, help="also write the report as this documentation page")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--no-progress", action="store_true")
@@ -333,6 +351,9 @@ def main(argv: Sequence[str] | None = None) -> None:
             out,
             progress=not args.no_progress,
             figures=not args.no_figures,
+            backend=args.backend,
+            chunk=args.chunk,
+            address=args.address,
         )
     except BenchError as err:
         p.error(str(err))

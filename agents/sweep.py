@@ -1,0 +1,452 @@
+"""Sweeps on Ray Tune: algorithms × environments × hyperparameter grids or search spaces × seeds.
+
+    python -m agents.sweep agents/sweeps/residual_scale.yml         # embedded local Ray
+    exo-sweep my_sweep.yml --address ray://head:10001 --cpus-per-trial 2
+    exo-sweep my_sweep.yml --resume                                  # continue a killed sweep
+
+Each trial runs the training entry point (``agents.train``) with its configuration's
+``--set`` overrides and seed, reports every validation evaluation to Ray Tune as it goes, then
+evaluates the final model on the held-out test set and reports that. Results land in
+``<out>/<name>/``: ``trials.csv`` (one row per trial), ``results.csv`` and ``results.md`` (one
+row per configuration: mean and 95 % confidence interval over seeds), each trial's run folder
+under ``runs/`` and, per configuration, the best seed (by final validation return, never by the
+test set) exported as in ``agents/pretrained/`` under ``best/``.
+
+A sweep file::
+
+    name: residual-scale
+    algos: [ppo]
+    env_ids: [exo_env/BowdenForceResidual-v0]
+    seeds: [0, 1, 2]
+    timesteps: 3000000            # per-trial budget (environment steps)
+    grid:                         # every combination is one configuration
+      env_kwargs.residual_scale: [0.5, 1.0]
+    search:                       # or sampled: uniform, loguniform, choice
+      learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
+    num_samples: 1                # draws of the search space per grid point
+    n_envs: 16
+    eval_freq: 20000
+    eval_episodes: 8
+    test_episodes: 64
+
+Ray runs embedded by default (started and stopped by the command, with the machine's CPU
+count, no dashboard); ``--address`` joins an existing cluster, whose workers must see the
+output folder (a shared filesystem). A killed sweep resumes from Ray Tune's experiment state
+with ``--resume``; trials that were running restart from their own last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.train import ALGOS
+
+SEARCH_KINDS = ("uniform", "loguniform", "choice")
+
+
+class SweepError(ValueError):
+    """A malformed sweep file (the message names the key and what is allowed)."""
+
+
+@dataclass
+class Sweep:
+    name: str
+    algos: list[str]
+    env_ids: list[str]
+    seeds: list[int]
+    timesteps: int
+    grid: dict[str, list[Any]] = field(default_factory=dict)
+    search: dict[str, dict[str, Any]] = field(default_factory=dict)
+    num_samples: int = 1
+    n_envs: int | None = None
+    eval_freq: int = 20_000
+    eval_episodes: int = 8
+    test_episodes: int = 64
+
+    @classmethod
+    def from_yaml(cls, path: Path) -> Sweep:
+        if not path.is_file():
+            raise SweepError(f"sweep file {str(path)!r} does not exist")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as err:
+            raise SweepError(f"sweep file {str(path)!r} is not valid YAML: {err}") from None
+        if not isinstance(data, dict):
+            raise SweepError(f"sweep file {str(path)!r} must hold a mapping")
+        return cls.from_dict(data, str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "sweep") -> Sweep:
+        allowed = list(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise SweepError(f"{source}: unknown key(s) {unknown}; allowed: {', '.join(allowed)}")
+        required = ["name", "algos", "env_ids", "seeds", "timesteps"]
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise SweepError(f"{source}: missing key(s) {missing}")
+        sweep = cls(**data)
+        sweep.validate(source)
+        return sweep
+
+    def validate(self, source: str) -> None:
+        from exo_env.vector import ENV_CLASSES
+
+        def integer(name: str, value: Any, low: int) -> None:
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise SweepError(f"{source}: {name} must be an integer ≥ {low}, got {value!r}")
+
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
+            raise SweepError(f"{source}: name must be a non-empty string without '/'")
+        for key, allowed in (("algos", ALGOS), ("env_ids", tuple(ENV_CLASSES))):
+            values = getattr(self, key)
+            if not isinstance(values, list) or not values:
+                raise SweepError(f"{source}: {key} must be a non-empty list")
+            for v in values:
+                if v not in allowed:
+                    raise SweepError(f"{source}: {key} has {v!r}; allowed: {', '.join(allowed)}")
+        if not isinstance(self.seeds, list) or not self.seeds:
+            raise SweepError(f"{source}: seeds must be a non-empty list of integers")
+        for s in self.seeds:
+            integer("seeds[]", s, 0)
+        integer("timesteps", self.timesteps, 1)
+        integer("num_samples", self.num_samples, 1)
+        integer("eval_freq", self.eval_freq, 1)
+        integer("eval_episodes", self.eval_episodes, 1)
+        integer("test_episodes", self.test_episodes, 1)
+        if self.n_envs is not None:
+            integer("n_envs", self.n_envs, 1)
+        if not isinstance(self.grid, dict):
+            raise SweepError(f"{source}: grid must map hyperparameters to lists of values")
+        for k, v in self.grid.items():
+            if not isinstance(v, list) or not v:
+                raise SweepError(f"{source}: grid.{k} must be a non-empty list, got {v!r}")
+        if not isinstance(self.search, dict):
+            raise SweepError(f"{source}: search must map hyperparameters to distributions")
+        for k, spec in self.search.items():
+            if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in SEARCH_KINDS:
+                raise SweepError(
+                    f"{source}: search.{k} must be one of "
+                    + ", ".join(f"{{{kind}: ...}}" for kind in SEARCH_KINDS)
+                    + f", got {spec!r}"
+                )
+            kind, args = next(iter(spec.items()))
+            if kind != "choice" and (
+                not isinstance(args, list)
+                or len(args) != 2
+                or not all(isinstance(a, (int, float)) for a in args)
+                or not args[0] < args[1]
+                or (kind == "loguniform" and args[0] <= 0)
+            ):
+                raise SweepError(
+                    f"{source}: search.{k}: {kind} takes [low, high] with low < high"
+                    + (" and low > 0" if kind == "loguniform" else "")
+                    + f", got {args!r}"
+                )
+            if kind == "choice" and (not isinstance(args, list) or not args):
+                raise SweepError(f"{source}: search.{k}: choice takes a non-empty list")
+
+    def grid_points(self) -> list[dict[str, Any]]:
+        keys = list(self.grid)
+        return [
+            dict(zip(keys, values, strict=True))
+            for values in itertools.product(*(self.grid[k] for k in keys))
+        ]
+
+    def param_space(self) -> dict[str, Any]:
+        from ray import tune
+
+        space: dict[str, Any] = {
+            "algo": tune.grid_search(self.algos),
+            "env_id": tune.grid_search(self.env_ids),
+            "seed": tune.grid_search(self.seeds),
+            "grid": tune.grid_search(self.grid_points()),
+        }
+        search = {}
+        for key, spec in self.search.items():
+            kind, args = next(iter(spec.items()))
+            search[key] = {
+                "uniform": lambda a: tune.uniform(*a),
+                "loguniform": lambda a: tune.loguniform(*a),
+                "choice": tune.choice,
+            }[kind](args)
+        space["search"] = search
+        return space
+
+
+def label(algo: str, env_id: str, overrides: dict[str, Any]) -> str:
+    """A configuration's name: algorithm, environment and its overrides (not the seed)."""
+    parts = [algo, env_id.split("/")[-1]]
+    parts += [f"{k.split('.')[-1]}={_short(v)}" for k, v in sorted(overrides.items())]
+    return "_".join(parts)
+
+
+def _short(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def run_trial(config: dict[str, Any]) -> None:
+    """One trial (runs in a Ray worker): train, report evaluations, test, report the result."""
+    from ray import tune
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents import evaluate, train
+
+    overrides = {**config["grid"], **config["search"]}
+    name = label(config["algo"], config["env_id"], overrides)
+    out = Path(config["out"]) / "runs" / f"{name}_s{config['seed']}"
+
+    class Report(BaseCallback):
+        def _on_step(self) -> bool:
+            tune.report(
+                {
+                    "timesteps": int(self.num_timesteps),
+                    "validation_return": float(self.parent.last_mean_reward),
+                    "best_validation_return": float(self.parent.best_mean_reward),
+                }
+            )
+            return True
+
+    argv = [
+        "--algo", config["algo"], "--env", config["env_id"], "--seed", str(config["seed"]),
+        "--timesteps", str(config["timesteps"]), "--eval-freq", str(config["eval_freq"]),
+        "--eval-episodes", str(config["eval_episodes"]), "--threads", str(config["threads"]),
+        "--out", str(out), "--no-progress",
+    ]  # fmt: skip
+    if config.get("n_envs"):
+        argv += ["--n-envs", str(config["n_envs"])]
+    for key, value in overrides.items():
+        argv += ["--set", f"{key}={json.dumps(value)}"]
+    checkpoints = sorted(
+        (out / "checkpoints").glob("rl_model_*_steps.zip"),
+        key=lambda p: int(p.stem.split("_")[-2]),
+    )
+    if (out / "model.zip").is_file() and (out / "config.yml").is_file():
+        pass  # finished before the sweep was interrupted: only the test remains
+    elif checkpoints:  # a trial restarted after a kill continues its own last checkpoint
+        again = ["--resume", str(checkpoints[-1]), "--timesteps", str(config["timesteps"])]
+        again += ["--eval-freq", str(config["eval_freq"]), "--threads", str(config["threads"])]
+        again += ["--eval-episodes", str(config["eval_episodes"]), "--no-progress"]
+        train.train(train.parser().parse_args(again), again, after_eval=Report())
+    else:
+        train.train(train.parser().parse_args(argv), argv, after_eval=Report())
+    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
+    result = evaluate.evaluate(policy, env_id, kwargs, config["test_episodes"], nominal=False)
+    saved = yaml.safe_load((out / "config.yml").read_text())
+    tune.report(
+        {
+            "timesteps": int(saved["timesteps"]),
+            "test_rmse": result["rmse"]["mean"],
+            "test_max_error": result["max_error"]["mean"],
+            "test_terminations": result["safety_terminations"],
+            "wall_time_s": float(saved["wall_time_s"]),
+            "run": str(out),
+            "configuration": name,
+        }
+    )
+
+
+def _mean_ci(values: list[float]) -> tuple[float, float]:
+    from exo_bench.metrics import mean_ci
+
+    return mean_ci(values)
+
+
+def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
+    """Writes ``trials.csv``, ``results.csv`` and ``results.md``; returns the result rows."""
+    keys = ["configuration", "algo", "env_id", "seed", "overrides", "timesteps", "test_rmse",
+            "test_max_error", "test_terminations", "wall_time_s", "best_validation_return",
+            "status", "run"]  # fmt: skip
+    with (out / "trials.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, lineterminator="\n", extrasaction="ignore")
+        w.writeheader()
+        for t in sorted(trials, key=lambda t: (t["configuration"], t["seed"])):
+            w.writerow(t)
+    rows = []
+    for name in sorted({t["configuration"] for t in trials}):
+        done = [t for t in trials if t["configuration"] == name and t["status"] == "ok"]
+        rmse = _mean_ci([t["test_rmse"] for t in done])
+        worst = _mean_ci([t["test_max_error"] for t in done])
+        wall = _mean_ci([t["wall_time_s"] for t in done])
+        rows.append(
+            {
+                "configuration": name,
+                "seeds": len(done),
+                "failed": sum(1 for t in trials if t["configuration"] == name) - len(done),
+                "test_rmse_mean": rmse[0],
+                "test_rmse_ci95": rmse[1],
+                "test_max_error_mean": worst[0],
+                "test_terminations": sum(t["test_terminations"] for t in done),
+                "wall_time_s_mean": wall[0],
+            }
+        )
+    with (out / "results.csv").open("w", newline="") as f:
+        w = csv.DictWriter(
+            f, fieldnames=list(rows[0]) if rows else ["configuration"], lineterminator="\n"
+        )
+        w.writeheader()
+        w.writerows(rows)
+    lines = [
+        "| configuration | seeds | test RMSE (N), mean ± 95 % CI over seeds | max \\|error\\| "
+        "(N) | safety terminations | training time per seed (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ci = "" if math.isnan(r["test_rmse_ci95"]) else f" ± {r['test_rmse_ci95']:.2f}"
+        failed = f" ({r['failed']} failed)" if r["failed"] else ""
+        lines.append(
+            f"| `{r['configuration']}` | {r['seeds']}{failed} | {r['test_rmse_mean']:.2f}{ci} | "
+            f"{r['test_max_error_mean']:.1f} | {r['test_terminations']} | "
+            f"{r['wall_time_s_mean']:.0f} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    return rows
+
+
+def export_best(trials: list[dict[str, Any]], out: Path, episodes: int) -> None:
+    """Per configuration, the best seed in the format of ``agents/pretrained/``."""
+    from agents.package import package
+
+    for name in sorted({t["configuration"] for t in trials}):
+        runs = [
+            Path(t["run"]) for t in trials if t["configuration"] == name and t["status"] == "ok"
+        ]
+        if runs:
+            package(runs, name, out / "best" / name, episodes)
+
+
+def collect(result_grid: Any) -> list[dict[str, Any]]:
+    trials = []
+    for result in result_grid:
+        config = result.config
+        metrics = result.metrics or {}
+        overrides = {**config["grid"], **config["search"]}
+        ok = result.error is None and "test_rmse" in metrics
+        trials.append(
+            {
+                "configuration": label(config["algo"], config["env_id"], overrides),
+                "algo": config["algo"],
+                "env_id": config["env_id"],
+                "seed": config["seed"],
+                "overrides": json.dumps(overrides, sort_keys=True),
+                "timesteps": metrics.get("timesteps"),
+                "test_rmse": metrics.get("test_rmse", np.nan),
+                "test_max_error": metrics.get("test_max_error", np.nan),
+                "test_terminations": metrics.get("test_terminations", 0),
+                "wall_time_s": metrics.get("wall_time_s", np.nan),
+                "best_validation_return": _best_validation(result),
+                "status": "ok" if ok else f"error: {result.error}",
+                "run": metrics.get("run", ""),
+            }
+        )
+    return trials
+
+
+def _best_validation(result: Any) -> float:
+    frame = result.metrics_dataframe
+    if frame is None or "best_validation_return" not in frame:
+        return float("nan")
+    return float(frame["best_validation_return"].max())
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    address: str | None = None,
+    cpus: int | None = None,
+    cpus_per_trial: float = 1.0,
+    threads: int = 1,
+    resume: bool = False,
+    verbose: int = 1,
+) -> list[dict[str, Any]]:
+    import ray
+    from ray import tune
+
+    out = out.resolve() / sweep.name
+    out.mkdir(parents=True, exist_ok=True)
+    storage = out / "ray"
+    started = time.perf_counter()
+    if address:
+        ray.init(address=address, log_to_driver=verbose > 1)
+    else:
+        ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False,
+                 log_to_driver=verbose > 1)  # fmt: skip
+    try:
+        trainable = tune.with_resources(run_trial, {"cpu": cpus_per_trial})
+        experiment = storage / sweep.name
+        if resume:
+            if not tune.Tuner.can_restore(str(experiment)):
+                raise SweepError(f"nothing to resume in {experiment}: run the sweep first")
+            tuner = tune.Tuner.restore(str(experiment), trainable, resume_errored=True)
+        else:
+            space = sweep.param_space()
+            space.update(
+                out=str(out), timesteps=sweep.timesteps, eval_freq=sweep.eval_freq,
+                eval_episodes=sweep.eval_episodes, test_episodes=sweep.test_episodes,
+                n_envs=sweep.n_envs, threads=threads,
+            )  # fmt: skip
+            tuner = tune.Tuner(
+                trainable,
+                param_space=space,
+                tune_config=tune.TuneConfig(num_samples=sweep.num_samples),
+                run_config=tune.RunConfig(
+                    name=sweep.name, storage_path=str(storage), verbose=verbose
+                ),
+            )
+        results = tuner.fit()
+        trials = collect(results)
+    finally:
+        ray.shutdown()
+    rows = summarise(trials, out)
+    export_best(trials, out, sweep.test_episodes)
+    meta = {"sweep": sweep.__dict__, "wall_time_s": round(time.perf_counter() - started, 1),
+            "trials": len(trials), "address": address or "local"}  # fmt: skip
+    (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(
+        prog="exo-sweep",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+    )
+    p.add_argument("config", type=Path, help="sweep YAML")
+    p.add_argument("--out", type=Path, default=Path("results/sweeps"))
+    p.add_argument("--address", help="an existing Ray cluster (default: embedded local Ray)")
+    p.add_argument("--cpus", type=int, help="CPUs of the embedded Ray (default: all)")
+    p.add_argument("--cpus-per-trial", type=float, default=1.0)
+    p.add_argument("--threads", type=int, default=1, help="torch threads per trial")
+    p.add_argument("--resume", action="store_true", help="continue the sweep from its state")
+    p.add_argument("--quiet", action="store_true")
+    args = p.parse_args(argv)
+    if args.cpus_per_trial <= 0 or args.threads < 1 or (args.cpus is not None and args.cpus < 1):
+        p.error("--cpus-per-trial must be > 0, --threads and --cpus at least 1")
+    try:
+        sweep = Sweep.from_yaml(args.config)
+        rows = run_sweep(sweep, args.out, args.address, args.cpus, args.cpus_per_trial,
+                         args.threads, args.resume, 0 if args.quiet else 1)  # fmt: skip
+    except SweepError as err:
+        p.error(str(err))
+    except ImportError as err:
+        p.error(f"{err}: the sweep needs the `sweep` extra (pip install 'exo-env[sweep]')")
+    out = args.out / sweep.name
+    print((out / "results.md").read_text())
+    print(f"{len(rows)} configurations; tables in {out}/results.md, best models in {out}/best/")
+
+
+if __name__ == "__main__":
+    main()

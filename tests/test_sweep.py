@@ -1,0 +1,93 @@
+"""Sweeps on Ray Tune (the `sweep` extra): a tiny two-trial sweep, resume, the Ray benchmark
+backend, and malformed sweep files."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+pytest.importorskip("ray")
+
+from agents.sweep import Sweep, SweepError, main, run_sweep  # noqa: E402
+from exo_bench import Grid, run_benchmark  # noqa: E402
+
+TINY = {
+    "name": "tiny",
+    "algos": ["ppo"],
+    "env_ids": ["exo_env/BowdenForceResidual-v0"],
+    "seeds": [0],
+    "timesteps": 512,
+    "grid": {"env_kwargs.residual_scale": [0.2, 0.5], "n_steps": [128], "batch_size": [64]},
+    "n_envs": 2,
+    "eval_freq": 256,
+    "eval_episodes": 1,
+    "test_episodes": 2,
+}
+
+
+def test_a_two_trial_sweep_writes_its_table_and_best_models_and_resumes(tmp_path):
+    rows = run_sweep(Sweep.from_dict(TINY), tmp_path, cpus=2, verbose=0)
+    assert len(rows) == 2 and all(r["seeds"] == 1 and r["failed"] == 0 for r in rows)
+    out = tmp_path / "tiny"
+    trials = list(csv.DictReader((out / "trials.csv").open()))
+    assert len(trials) == 2 and {t["status"] for t in trials} == {"ok"}
+    assert all(float(t["test_rmse"]) > 0 and int(t["timesteps"]) >= 512 for t in trials)
+    table = (out / "results.md").read_text()
+    assert "residual_scale=0.2" in table and "residual_scale=0.5" in table
+    for r in rows:
+        best = out / "best" / r["configuration"]
+        assert {"model.zip", "config.yml", "README.md", "training_curve.png", "results.json"} <= {
+            p.name for p in best.iterdir()
+        }
+    # Resuming a finished sweep restores its state and reruns nothing.
+    again = run_sweep(Sweep.from_dict(TINY), tmp_path, cpus=2, resume=True, verbose=0)
+    assert [r["test_rmse_mean"] for r in again] == [r["test_rmse_mean"] for r in rows]
+
+
+def test_ray_backend_gives_the_local_csv(tmp_path):
+    grid = Grid.from_dict(
+        {
+            "mu_theta": [0.56, 1.2],
+            "spring_stiffness": [1e4],
+            "references": ["knee"],
+            "seeds": 2,
+            "heldout": 2,
+        }  # fmt: skip
+    )
+    specs = ["baseline:dob_ffpd", "pretrained:residual_ppo"]
+    run_benchmark(specs, grid, tmp_path / "local", progress=False, figures=False, chunk=3)
+    run_benchmark(
+        specs, grid, tmp_path / "ray", progress=False, figures=False, backend="ray", chunk=3
+    )
+    local = (tmp_path / "local" / "results.csv").read_bytes()
+    assert local == (tmp_path / "ray" / "results.csv").read_bytes()
+    assert local.count(b"\n") == 1 + 2 * 6
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"algos": ["a2c"]}, "algos has 'a2c'; allowed: ppo, sac, td3"),
+        ({"env_ids": ["CartPole-v1"]}, "env_ids has 'CartPole-v1'"),
+        ({"seeds": [0, -1]}, "seeds"),
+        ({"timesteps": 0}, "timesteps must be an integer ≥ 1"),
+        ({"grid": {"learning_rate": 3e-4}}, "grid.learning_rate must be a non-empty list"),
+        ({"search": {"learning_rate": {"normal": [0, 1]}}}, "search.learning_rate must be one of"),
+        ({"search": {"learning_rate": {"loguniform": [0, 1]}}}, "low > 0"),
+        ({"budget": 5}, r"unknown key\(s\) \['budget'\]"),
+    ],
+)
+def test_malformed_sweep_configs_are_clear_errors(change, match):
+    with pytest.raises(SweepError, match=match):
+        Sweep.from_dict({**TINY, **change})
+
+
+def test_missing_keys_and_files_are_usage_errors(tmp_path, capsys):
+    with pytest.raises(SweepError, match=r"missing key\(s\) \['timesteps'\]"):
+        Sweep.from_dict({k: v for k, v in TINY.items() if k != "timesteps"})
+    path = tmp_path / "sweep.yml"
+    path.write_text("name: x\nalgos: [ppo\n")
+    with pytest.raises(SystemExit) as info:
+        main([str(path)])
+    assert info.value.code == 2 and "is not valid YAML" in capsys.readouterr().err
