@@ -1,13 +1,16 @@
 # PPO hyperparameters keyed by environment id (read with yaml.safe_load; no code is evaluated).
 exo_env/BowdenForceResidual-v0:
   n_envs: 16
-  n_timesteps: 3000000        # about 3 minutes on 2 cores
+  n_timesteps: 3000000        # about 4 minutes on 2 cores
   policy: MlpPolicy
-  normalize: false            # observations are already O(1) by construction
+  # Returns normalised (observations are already O(1) by construction): the randomised
+  # episodes' returns differ by orders of magnitude, and without it seeds diverged (test RMSE
+  # 7.8 / 10.8 / 11.2 N at α = 0.5; with it 8.0 / 8.0 / 7.8 N).
+  normalize: reward
   zero_init_actor: true       # start exactly at the base controller (Silver et al. 2018)
   env_kwargs:
     randomize: true
-    residual_scale: 0.5       # α = 0.2: 10.9 N after 300k steps; α = 0.5: 10.0 N at 1M, 7.8 N at 3M
+    residual_scale: 1.0       # with reward normalisation: α = 0.5 7.9 N, α = 1.0 6.5 N (3M steps)
   learning_rate: 3.0e-4
   n_steps: 256
   batch_size: 1024
