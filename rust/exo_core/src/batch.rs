@@ -36,17 +36,23 @@ pub struct BatchEnv {
     dim: usize,
 }
 
+/// A batch holds between one and ten million environments.
+fn check_count(n: usize) -> Result<()> {
+    if n == 0 || n > 10_000_000 {
+        return Err(Error::OutOfRange {
+            name: "num_envs".into(),
+            value: n as f64,
+            min: 1.0,
+            max: 1e7,
+        });
+    }
+    Ok(())
+}
+
 impl BatchEnv {
     /// `n` environments of `config` (call [`BatchEnv::reset`] before stepping).
     pub fn new(config: EnvConfig, n: usize) -> Result<Self> {
-        if n == 0 || n > 10_000_000 {
-            return Err(Error::OutOfRange {
-                name: "num_envs".into(),
-                value: n as f64,
-                min: 1.0,
-                max: 1e7,
-            });
-        }
+        check_count(n)?;
         Self::from_configs(vec![config; n])
     }
 
@@ -54,14 +60,7 @@ impl BatchEnv {
     /// (every configuration must give observations of the same length).
     pub fn from_configs(configs: Vec<EnvConfig>) -> Result<Self> {
         let n = configs.len();
-        if n == 0 || n > 10_000_000 {
-            return Err(Error::OutOfRange {
-                name: "num_envs".into(),
-                value: n as f64,
-                min: 1.0,
-                max: 1e7,
-            });
-        }
+        check_count(n)?;
         let dim = configs[0].observation_dim();
         if let Some(i) = configs.iter().position(|c| c.observation_dim() != dim) {
             return Err(Error::invalid(
@@ -411,6 +410,18 @@ mod tests {
             }
             assert_eq!(&obs[3 * dim..4 * dim], &sobs[..], "step {k}");
         }
+    }
+
+    #[test]
+    fn configurations_must_agree_on_the_observation_length() {
+        let mut other = config();
+        other.preview = vec![0.01];
+        let err = BatchEnv::from_configs(vec![config(), other]).unwrap_err();
+        assert!(err.to_string().contains("configs[1]"), "{err}");
+        assert!(BatchEnv::from_configs(Vec::new()).is_err());
+        let mut hip = config();
+        hip.reference = crate::env::ReferenceSpec::Fixed(crate::reference::Reference::hip());
+        assert_eq!(BatchEnv::from_configs(vec![config(), hip]).unwrap().len(), 2);
     }
 
     #[test]
