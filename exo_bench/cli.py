@@ -117,6 +117,7 @@ def run_benchmark(
         unit="step",
         disable=not progress,
         file=sys.stderr,
+        mininterval=0.2 if sys.stderr.isatty() else 10.0,  # a log file gets a few lines
     )
     try:
         rows, kept, timing = backends.evaluate(

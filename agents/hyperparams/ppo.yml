@@ -10,7 +10,7 @@ exo_env/BowdenForceResidual-v0:
   zero_init_actor: true       # start exactly at the base controller (Silver et al. 2018)
   env_kwargs:
     randomize: true
-    residual_scale: 1.0       # with reward normalisation: α = 0.5 7.9 N, α = 1.0 6.5 N (3M steps)
+    residual_scale: 1.0       # with reward normalisation, 3 seeds: α = 0.5 7.9 N, α = 1.0 6.7 N
   learning_rate: 3.0e-4
   n_steps: 256
   batch_size: 1024

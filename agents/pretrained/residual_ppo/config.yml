@@ -1,15 +1,15 @@
 algo: ppo
 env_id: exo_env/BowdenForceResidual-v0
-seed: 0
+seed: 1
 hyperparams:
   n_envs: 16
   n_timesteps: 3000000
   policy: MlpPolicy
-  normalize: false
+  normalize: reward
   zero_init_actor: true
   env_kwargs:
     randomize: true
-    residual_scale: 0.5
+    residual_scale: 1.0
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024
@@ -24,8 +24,9 @@ hyperparams:
     - 64
     log_std_init: -2.0
 command: python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed
-  0 --no-progress
-train_seeds: env i starts from seed 0 + i
+  1 --timesteps 3000000 --eval-freq 20000 --eval-episodes 8 --threads 1 --out /work/main/results/sweeps/residual-scale/runs/ppo_BowdenForceResidual-v0_residual_scale=1_s1
+  --no-progress --set env_kwargs.residual_scale=1.0
+train_seeds: env i starts from seed 10000 + i
 eval_seeds: 'held-out: env i starts from seed 1000000000 + i'
 versions:
   exo_env: 0.1.0
@@ -33,5 +34,5 @@ versions:
   torch: 2.15.0+cu132
   gymnasium: 1.4.0
   python: 3.11.7
-wall_time_s: 243.0
+wall_time_s: 297.8
 timesteps: 3002368
