@@ -180,3 +180,19 @@ def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
     assert params[0].keys() == params[1].keys()
     for key in params[0]:
         assert torch.equal(params[0][key], params[1][key]), key
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+def test_shipped_test_set_figures_are_what_the_model_scores(name):
+    """The model card's figures are reproduced by evaluating the shipped model."""
+    import json
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / name
+    summary = json.loads((folder / "results.json").read_text())
+    config = yaml.safe_load((folder / "config.yml").read_text())
+    shipped = next(s for s in summary["seeds"] if s["seed"] == config["seed"])
+    policy, env_id, kwargs = evaluate.load_policy(str(folder / "model.zip"), None)
+    result = evaluate.evaluate(policy, env_id, kwargs, summary["test_episodes"], nominal=False)
+    assert result["rmse"]["mean"] == pytest.approx(shipped["rmse"]["mean"], rel=1e-9)
+    assert result["safety_terminations"] == shipped["safety_terminations"]
