@@ -421,7 +421,10 @@ mod tests {
         assert!(BatchEnv::from_configs(Vec::new()).is_err());
         let mut hip = config();
         hip.reference = crate::env::ReferenceSpec::Fixed(crate::reference::Reference::hip());
-        assert_eq!(BatchEnv::from_configs(vec![config(), hip]).unwrap().len(), 2);
+        assert_eq!(
+            BatchEnv::from_configs(vec![config(), hip]).unwrap().len(),
+            2
+        );
     }
 
     #[test]
