@@ -96,10 +96,17 @@ def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path):
     good = out / "checkpoints" / "rl_model_512_steps.zip"
     truncated = out / "checkpoints" / "rl_model_768_steps.zip"
     truncated.write_bytes(good.read_bytes()[:1000])
+    companion = out / "checkpoints" / "rl_model_vecnormalize_768_steps.pkl"
+    companion.write_bytes(
+        (out / "checkpoints" / "rl_model_vecnormalize_512_steps.pkl").read_bytes()
+    )
     snapshot = {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()}
     with pytest.raises(SystemExit, match="the checkpoint is truncated or corrupt"):
         train.main(["--resume", str(truncated), "--no-progress"])
     assert {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()} == snapshot
+    companion.unlink()
+    with pytest.raises(SystemExit, match="rl_model_vecnormalize_768_steps.pkl' is missing"):
+        train.main(["--resume", str(truncated), "--no-progress"])
     with pytest.raises(SystemExit, match="does not exist"):
         train.main(["--resume", str(out / "checkpoints" / "rl_model_9_steps.zip")])
     with pytest.raises(SystemExit, match="not a checkpoint"):
