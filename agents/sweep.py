@@ -284,7 +284,12 @@ def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
             {
                 "configuration": name,
                 "seeds": len(done),
-                "failed": sum(1 for t in trials if t["configuration"] == name) - len(done),
+                "failed": sum(
+                    1 for t in trials if t["configuration"] == name and t["status"].startswith("e")
+                ),
+                "unfinished": sum(
+                    1 for t in trials if t["configuration"] == name and t["status"] == "unfinished"
+                ),
                 "test_rmse_mean": rmse[0],
                 "test_rmse_ci95": rmse[1],
                 "test_max_error_mean": worst[0],
@@ -306,6 +311,7 @@ def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
     for r in rows:
         ci = "" if math.isnan(r["test_rmse_ci95"]) else f" ± {r['test_rmse_ci95']:.2f}"
         failed = f" ({r['failed']} failed)" if r["failed"] else ""
+        failed += f" ({r['unfinished']} unfinished)" if r["unfinished"] else ""
         lines.append(
             f"| `{r['configuration']}` | {r['seeds']}{failed} | {r['test_rmse_mean']:.2f}{ci} | "
             f"{r['test_max_error_mean']:.1f} | {r['test_terminations']} | "
@@ -334,6 +340,9 @@ def collect(result_grid: Any) -> list[dict[str, Any]]:
         metrics = result.metrics or {}
         overrides = {**config["grid"], **config["search"]}
         ok = result.error is None and "test_rmse" in metrics
+        status = (
+            "ok" if ok else ("unfinished" if result.error is None else f"error: {result.error}")
+        )
         trials.append(
             {
                 "configuration": label(config["algo"], config["env_id"], overrides),
@@ -347,7 +356,7 @@ def collect(result_grid: Any) -> list[dict[str, Any]]:
                 "test_terminations": metrics.get("test_terminations", 0),
                 "wall_time_s": metrics.get("wall_time_s", np.nan),
                 "best_validation_return": _best_validation(result),
-                "status": "ok" if ok else f"error: {result.error}",
+                "status": status,
                 "run": metrics.get("run", ""),
             }
         )
@@ -446,6 +455,10 @@ def main(argv: list[str] | None = None) -> None:
     out = args.out / sweep.name
     print((out / "results.md").read_text())
     print(f"{len(rows)} configurations; tables in {out}/results.md, best models in {out}/best/")
+    unfinished = sum(r["unfinished"] for r in rows)
+    if unfinished:
+        print(f"{unfinished} trials unfinished: continue with exo-sweep {args.config} --resume")
+        raise SystemExit(130)
 
 
 if __name__ == "__main__":

@@ -282,6 +282,9 @@ def train(
         "eval_seeds": f"held-out: env i starts from seed {EVAL_SEED} + i",
         "versions": _versions(),
     }
+    if resume is not None:  # keep the run's own command; list the resumptions after it
+        resolved["resumed_with"] = [*saved.get("resumed_with", []), resolved["command"]]
+        resolved["command"] = saved["command"]
     write_config(out, resolved)
     start = time.perf_counter()
     remaining = max(total - model.num_timesteps, 0)

@@ -196,3 +196,15 @@ def test_shipped_test_set_figures_are_what_the_model_scores(name):
     result = evaluate.evaluate(policy, env_id, kwargs, summary["test_episodes"], nominal=False)
     assert result["rmse"]["mean"] == pytest.approx(shipped["rmse"]["mean"], rel=1e-9)
     assert result["safety_terminations"] == shipped["safety_terminations"]
+
+
+def test_resume_keeps_the_run_command_and_lists_the_resumption(tmp_path):
+    out = run_train(tmp_path, "ppo")
+    first = yaml.safe_load((out / "config.yml").read_text())["command"]
+    checkpoint = out / "checkpoints" / "rl_model_1024_steps.zip"
+    train.main(["--resume", str(checkpoint), "--no-progress", "--eval-episodes", "2"])
+    config = yaml.safe_load((out / "config.yml").read_text())
+    assert config["command"] == first
+    assert config["resumed_with"] == [
+        f"python -m agents.train --resume {checkpoint} --no-progress --eval-episodes 2"
+    ]
