@@ -15,7 +15,8 @@ use rayon::prelude::*;
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
 use crate::error::{Error, Result};
 
-/// Batches smaller than this are stepped on the calling thread.
+/// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
+/// calling thread.
 pub const PARALLEL_THRESHOLD: usize = 64;
 
 /// Output buffers of [`BatchEnv::step`], one row or entry per environment.
@@ -129,7 +130,7 @@ impl BatchEnv {
         let run = |(i, (env, row)): (usize, (&mut ForceEnv, &mut [f32]))| {
             env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)
         };
-        if self.envs.len() >= PARALLEL_THRESHOLD {
+        if self.envs.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
             self.envs
                 .par_iter_mut()
                 .zip(obs.par_chunks_mut(dim))
@@ -217,7 +218,9 @@ impl BatchEnv {
             };
             step_group(group, rows, rewards, terms, truncs, lasts, dim)
         };
-        if n >= PARALLEL_THRESHOLD {
+        // One thread: stepping in place beats handing the work to the pool's thread and
+        // waiting for it (a wake-up each way per call).
+        if n >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
             self.envs
                 .par_chunks_mut(g)
                 .zip(self.final_infos.par_chunks_mut(g))
