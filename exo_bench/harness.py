@@ -97,9 +97,10 @@ def run_policy(
             }
         else:
             pick = infos
-        forces.append(pick["force"].copy())
-        refs.append(pick["force_ref"].copy())
-        commands.append(pick["command"].copy())
+        # The vector env hands out fresh arrays each step: kept as they are.
+        forces.append(pick["force"])
+        refs.append(pick["force_ref"])
+        commands.append(pick["command"])
         live = ~done
         length[live] += 1
         terminated_any |= live & terminated

@@ -130,18 +130,23 @@ impl BatchEnv {
         let run = |(i, (env, row)): (usize, (&mut ForceEnv, &mut [f32]))| {
             env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)
         };
-        if self.envs.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
-            self.envs
-                .par_iter_mut()
-                .zip(obs.par_chunks_mut(dim))
-                .enumerate()
-                .try_for_each(run)
+        let min_len = self.min_split(self.envs.len());
+        self.envs
+            .par_iter_mut()
+            .zip(obs.par_chunks_mut(dim))
+            .enumerate()
+            .with_min_len(min_len)
+            .try_for_each(run)
+    }
+
+    /// The smallest piece rayon may split `items` work items into: all of them (no split, so
+    /// the calling thread does the work without handing it to the pool) for a batch below
+    /// [`PARALLEL_THRESHOLD`] or a one-thread pool, where a hand-off costs a wake-up each way.
+    fn min_split(&self, items: usize) -> usize {
+        if self.envs.len() < PARALLEL_THRESHOLD || rayon::current_num_threads() == 1 {
+            items.max(1)
         } else {
-            self.envs
-                .iter_mut()
-                .zip(obs.chunks_mut(dim))
-                .enumerate()
-                .try_for_each(run)
+            1
         }
     }
 
@@ -218,37 +223,21 @@ impl BatchEnv {
             };
             step_group(group, rows, rewards, terms, truncs, lasts, dim)
         };
-        // One thread: stepping in place beats handing the work to the pool's thread and
-        // waiting for it (a wake-up each way per call).
-        if n >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
-            self.envs
-                .par_chunks_mut(g)
-                .zip(self.final_infos.par_chunks_mut(g))
-                .zip(actions.par_chunks(g))
-                .zip(out.obs.par_chunks_mut(g * dim))
-                .zip(out.rewards.par_chunks_mut(g))
-                .zip(out.terminated.par_chunks_mut(g))
-                .zip(
-                    out.truncated
-                        .par_chunks_mut(g)
-                        .zip(out.final_obs.par_chunks_mut(g * dim)),
-                )
-                .try_for_each(run)
-        } else {
-            self.envs
-                .chunks_mut(g)
-                .zip(self.final_infos.chunks_mut(g))
-                .zip(actions.chunks(g))
-                .zip(out.obs.chunks_mut(g * dim))
-                .zip(out.rewards.chunks_mut(g))
-                .zip(out.terminated.chunks_mut(g))
-                .zip(
-                    out.truncated
-                        .chunks_mut(g)
-                        .zip(out.final_obs.chunks_mut(g * dim)),
-                )
-                .try_for_each(run)
-        }
+        let min_len = self.min_split(n.div_ceil(g));
+        self.envs
+            .par_chunks_mut(g)
+            .zip(self.final_infos.par_chunks_mut(g))
+            .zip(actions.par_chunks(g))
+            .zip(out.obs.par_chunks_mut(g * dim))
+            .zip(out.rewards.par_chunks_mut(g))
+            .zip(out.terminated.par_chunks_mut(g))
+            .zip(
+                out.truncated
+                    .par_chunks_mut(g)
+                    .zip(out.final_obs.par_chunks_mut(g * dim)),
+            )
+            .with_min_len(min_len)
+            .try_for_each(run)
     }
 }
 

@@ -77,3 +77,12 @@ pub fn check_integer(name: &str, value: f64, min: f64, max: f64) -> Result<u64> 
     }
     Ok(value as u64)
 }
+
+/// The message a panic was raised with, when it carries one (`panic!` with a literal or a
+/// formatted string).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+}

@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::env::{EnvConfig, ForceEnv, Pretension};
+use crate::error::panic_message;
 use crate::params::{PlantParams, PARAM_SPECS};
 
 /// A parameter set over each parameter's whole validated range from `u` (one uniform number
@@ -238,11 +239,7 @@ fn stress_episode(seed: u64, episode_seconds: f64) -> StressReport {
             steps,
             format!(
                 "panic: {}",
-                payload
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| payload.downcast_ref::<String>().cloned())
-                    .unwrap_or_default()
+                panic_message(payload.as_ref()).unwrap_or_default()
             ),
         )),
     };

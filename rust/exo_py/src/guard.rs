@@ -3,6 +3,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use exo_core::error::panic_message;
 use exo_core::Error;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::PyResult;
@@ -41,11 +42,7 @@ impl Guard {
 
     /// Records a caught panic and returns the Python error for it.
     pub fn fail(&mut self, what: &str, payload: Box<dyn std::any::Any + Send>) -> pyo3::PyErr {
-        let message = payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into());
+        let message = panic_message(payload.as_ref()).unwrap_or_else(|| "unknown panic".into());
         let reason = format!("internal error: {message}");
         self.broken = Some(reason.clone());
         PyRuntimeError::new_err(format!(

@@ -1,9 +1,11 @@
 //! Bindings of the stress runs (`exo_core::stress`), for `benchmarks/stress.py`.
 
+use exo_core::error::check_range;
 use exo_core::stress::{self, Failure};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+
+use crate::convert::to_py;
 
 fn failure_dict<'py>(py: Python<'py>, f: &Failure) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -23,11 +25,7 @@ fn stress_episodes<'py>(
     episodes: u64,
     episode_seconds: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if !(1e-3..=3600.0).contains(&episode_seconds) {
-        return Err(PyValueError::new_err(format!(
-            "episode_seconds = {episode_seconds} is out of range: allowed 0.001 <= episode_seconds <= 3600"
-        )));
-    }
+    check_range("episode_seconds", episode_seconds, 1e-3, 3600.0).map_err(to_py)?;
     let r = py.detach(|| stress::run_episodes(first_seed, episodes, episode_seconds));
     let d = PyDict::new(py);
     d.set_item("episodes", r.episodes)?;
@@ -56,11 +54,7 @@ fn stress_long<'py>(
     hold_steps: u64,
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if !(1..=100_000_000).contains(&steps) {
-        return Err(PyValueError::new_err(format!(
-            "steps = {steps} is out of range: allowed 1 <= steps <= 100000000"
-        )));
-    }
+    check_range("steps", steps as f64, 1.0, 1e8).map_err(to_py)?;
     let r = py.detach(|| stress::long_episode(steps, hold_steps, seed));
     let d = PyDict::new(py);
     d.set_item("steps", r.steps)?;
