@@ -14,6 +14,7 @@ use rayon::prelude::*;
 
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
 use crate::error::{Error, Result};
+use crate::plant::{Plant, LANES};
 
 /// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
 /// calling thread.
@@ -243,7 +244,7 @@ impl BatchEnv {
 
 /// Environments stepped together: their physics runs in lockstep, one physics step of each in
 /// turn, so that the processor overlaps their independent dependency chains.
-pub const GROUP: usize = 8;
+pub const GROUP: usize = LANES;
 
 struct Group<'a> {
     envs: &'a mut [ForceEnv],
@@ -283,13 +284,17 @@ fn step_group(
         if !any {
             break;
         }
-        for _ in 0..substeps {
-            for (k, env) in envs.iter_mut().enumerate() {
-                if active[k] {
-                    env.physics_step(commands[k]);
-                }
+        let mut plants: [Option<&mut Plant>; LANES] = Default::default();
+        let mut held = [0.0; LANES];
+        let mut count = 0;
+        for (k, env) in envs.iter_mut().enumerate() {
+            if active[k] {
+                plants[count] = Some(env.plant_mut());
+                held[count] = commands[k];
+                count += 1;
             }
         }
+        Plant::run_slots(&mut plants, &held, substeps);
         for (k, env) in envs.iter_mut().enumerate() {
             if active[k] {
                 env.end_period();

@@ -24,14 +24,14 @@
 /// Cable stiffnesses and friction state.
 #[derive(Debug, Clone, Copy)]
 pub struct Cable {
-    k1: f64,
-    k2: f64,
-    sigma0: f64,
-    inv_sigma0: f64,
+    pub(crate) k1: f64,
+    pub(crate) k2: f64,
+    pub(crate) sigma0: f64,
+    pub(crate) inv_sigma0: f64,
     /// Node position (m).
-    x: f64,
+    pub(crate) x: f64,
     /// Anchor of the pre-sliding spring (m).
-    w: f64,
+    pub(crate) w: f64,
     /// Motor-side tension (N).
     pub tension_motor: f64,
     /// Distal tension (N).
@@ -41,17 +41,65 @@ pub struct Cable {
     /// d T_p / d a at the current solution (N/m), for the implicit motor update.
     pub tangent_stiffness: f64,
     /// Motor-end position and d x / d a of the last solution, to predict the next root.
-    last_a: f64,
-    node_gain: f64,
+    pub(crate) last_a: f64,
+    pub(crate) node_gain: f64,
     /// The far-side slope the node gain was computed for (it only changes with the branch).
-    gain_slope: f64,
+    pub(crate) gain_slope: f64,
     /// Whether the last solve ended on another piece of the law than the one before.
     pub changed_branch: bool,
-    branch: (bool, bool, u8),
+    /// Code of the piece of the law of the last solve (see [`Eval::branch`]).
+    pub(crate) branch: f64,
 }
 
-#[derive(Clone, Copy)]
-struct Eval {
+/// The law's constants that a solve needs: stiffnesses and capstan factors.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Law {
+    pub k1: f64,
+    pub k2: f64,
+    pub sigma0: f64,
+    pub inv_sigma0: f64,
+    pub c_plus: f64,
+    pub c_minus: f64,
+}
+
+/// The state a solve changes.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Node {
+    pub x: f64,
+    pub w: f64,
+    pub tension_motor: f64,
+    pub tension_distal: f64,
+    pub friction: f64,
+    pub tangent_stiffness: f64,
+    pub last_a: f64,
+    pub node_gain: f64,
+    pub gain_slope: f64,
+    pub changed_branch: bool,
+    pub branch: f64,
+}
+
+/// A solve in progress: the bracket, the tolerance and the latest evaluation.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Trial {
+    pub lo: f64,
+    pub hi: f64,
+    pub tol: f64,
+    pub x: f64,
+    pub e: Eval,
+}
+
+impl Trial {
+    /// Whether the trial point is the root (within the tolerance).
+    #[inline(always)]
+    // Negated so that a NaN residual counts as not converged, as in the iteration's test.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    pub fn converged(&self) -> bool {
+        !(self.e.residual.abs() > self.tol)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Eval {
     residual: f64,
     slope: f64,
     friction: f64,
@@ -59,9 +107,139 @@ struct Eval {
     far_slope: f64,
     tension_motor: f64,
     tension_distal: f64,
-    /// Which piece of the piecewise-linear law: motor side taut, distal side taut, friction
-    /// state (0 stick, 1 upper bound, 2 lower bound).
-    branch: (bool, bool, u8),
+    /// Which piece of the piecewise-linear law, as a code: 1 if the motor side is taut, plus 2
+    /// if the distal side is, plus 4 × the friction state (0 stick, 1 upper bound, 2 lower).
+    branch: f64,
+    /// Whether the motor side is taut.
+    taut_motor: bool,
+}
+
+impl Law {
+    #[inline(always)]
+    fn eval(&self, w: f64, a: f64, x: f64) -> Eval {
+        let taut_motor = a > x;
+        let taut_distal = x > 0.0;
+        let tp = if taut_motor { self.k1 * (a - x) } else { 0.0 };
+        let dtp = if taut_motor { -self.k1 } else { 0.0 };
+        let td = if taut_distal { self.k2 * x } else { 0.0 };
+        let dtd = if taut_distal { self.k2 } else { 0.0 };
+        let stick = self.sigma0 * (x - w);
+        let upper = self.c_plus * td;
+        let lower = -self.c_minus * td;
+        let above = stick > upper;
+        let below = !above && stick < lower;
+        let friction = if above {
+            upper
+        } else if below {
+            lower
+        } else {
+            stick
+        };
+        let dfriction = if above {
+            self.c_plus * dtd
+        } else if below {
+            -self.c_minus * dtd
+        } else {
+            self.sigma0
+        };
+        let state = if above {
+            4.0
+        } else if below {
+            8.0
+        } else {
+            0.0
+        };
+        Eval {
+            residual: tp - td - friction,
+            slope: dtp - dtd - dfriction,
+            friction,
+            far_slope: dtd + dfriction,
+            tension_motor: tp,
+            tension_distal: td,
+            branch: f64::from(u8::from(taut_motor))
+                + 2.0 * f64::from(u8::from(taut_distal))
+                + state,
+            taut_motor,
+        }
+    }
+
+    /// The first trial of a solve for motor-end position `a`: the root predicted from the last
+    /// solution's branch, exact when the branch has not changed. Branch-free.
+    #[inline(always)]
+    pub fn predict(&self, n: &Node, a: f64) -> Trial {
+        // The root lies in [min(a, 0), max(a, 0)]: r ≥ 0 at the left end (no distal tension),
+        // r ≤ 0 at the right end (no motor-side tension).
+        let lo = a.min(0.0);
+        let hi = a.max(0.0);
+        let tol = 1e-12 * (self.k1 * a.abs() + 1.0);
+        let x = crate::clamp(n.x + n.node_gain * (a - n.last_a), lo, hi);
+        Trial {
+            lo,
+            hi,
+            tol,
+            x,
+            e: self.eval(n.w, a, x),
+        }
+    }
+
+    /// Iterates a trial that [`Law::predict`] did not settle to the root: safeguarded Newton,
+    /// exact within a piece of the law, with bisection when a step leaves the bracket.
+    #[inline(never)]
+    pub fn refine(&self, n: &Node, a: f64, mut t: Trial) -> Trial {
+        let mut iterations = 0;
+        while !t.converged() && iterations < 100 {
+            iterations += 1;
+            if t.e.residual > 0.0 {
+                t.lo = t.x;
+            } else {
+                t.hi = t.x;
+            }
+            let newton = if t.e.slope < 0.0 {
+                t.x - t.e.residual / t.e.slope
+            } else {
+                f64::NAN
+            };
+            t.x = if newton > t.lo && newton < t.hi {
+                newton
+            } else {
+                0.5 * (t.lo + t.hi)
+            };
+            t.e = self.eval(n.w, a, t.x);
+            if t.hi - t.lo <= f64::EPSILON * (t.hi.abs() + t.lo.abs() + 1e-12) {
+                break;
+            }
+        }
+        t
+    }
+
+    /// The state at the solved trial `t` for motor-end position `a`. Branch-free.
+    #[inline(always)]
+    pub fn settle(&self, n: &Node, a: f64, t: &Trial) -> Node {
+        let e = &t.e;
+        let taut = e.taut_motor;
+        // The node gain is recomputed when the far-side slope changes; a slack motor side
+        // zeroes it but keeps the slope it was computed for.
+        let renew = taut && e.far_slope != n.gain_slope;
+        let node_gain = if renew {
+            self.k1 / (self.k1 + e.far_slope)
+        } else {
+            n.node_gain
+        };
+        Node {
+            x: t.x,
+            // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.
+            w: t.x - e.friction * self.inv_sigma0,
+            tension_motor: e.tension_motor,
+            tension_distal: e.tension_distal,
+            friction: e.friction,
+            tangent_stiffness: if taut { e.far_slope * node_gain } else { 0.0 },
+            last_a: a,
+            node_gain: if taut { node_gain } else { 0.0 },
+            gain_slope: if renew { e.far_slope } else { n.gain_slope },
+            changed_branch: e.branch != n.branch,
+            branch: e.branch,
+        }
+    }
 }
 
 impl Cable {
@@ -82,7 +260,7 @@ impl Cable {
             node_gain: 0.0,
             gain_slope: f64::NAN,
             changed_branch: false,
-            branch: (false, false, 0),
+            branch: 0.0,
         }
     }
 
@@ -132,39 +310,6 @@ impl Cable {
         0.5 * (self.k1 * sp * sp + self.k2 * sd * sd + self.sigma0 * sf * sf)
     }
 
-    #[inline]
-    fn eval(&self, a: f64, x: f64, c_plus: f64, c_minus: f64) -> Eval {
-        let (tp, dtp) = if a > x {
-            (self.k1 * (a - x), -self.k1)
-        } else {
-            (0.0, 0.0)
-        };
-        let (td, dtd) = if x > 0.0 {
-            (self.k2 * x, self.k2)
-        } else {
-            (0.0, 0.0)
-        };
-        let stick = self.sigma0 * (x - self.w);
-        let upper = c_plus * td;
-        let lower = -c_minus * td;
-        let (friction, dfriction, state) = if stick > upper {
-            (upper, c_plus * dtd, 1)
-        } else if stick < lower {
-            (lower, -c_minus * dtd, 2)
-        } else {
-            (stick, self.sigma0, 0)
-        };
-        Eval {
-            residual: tp - td - friction,
-            slope: dtp - dtd - dfriction,
-            friction,
-            far_slope: dtd + dfriction,
-            tension_motor: tp,
-            tension_distal: td,
-            branch: (a > x, x > 0.0, state),
-        }
-    }
-
     /// Solves the node for the motor-end position `a = x_p − s_0` and friction factor μΘ.
     pub fn solve(&mut self, a: f64, mu_theta: f64) {
         let c_plus = mu_theta.exp_m1();
@@ -173,60 +318,61 @@ impl Cable {
     }
 
     /// As [`Cable::solve`] with the capstan factors precomputed.
-    #[inline]
     pub fn solve_with(&mut self, a: f64, c_plus: f64, c_minus: f64) {
-        // The root lies in [min(a, 0), max(a, 0)]: r ≥ 0 at the left end (no distal tension),
-        // r ≤ 0 at the right end (no motor-side tension).
-        let mut lo = a.min(0.0);
-        let mut hi = a.max(0.0);
-        let tol = 1e-12 * (self.k1 * a.abs() + 1.0);
-        // Predict from the last solution's branch: exact when the branch has not changed.
-        let mut x = (self.x + self.node_gain * (a - self.last_a)).clamp(lo, hi);
-        let mut e = self.eval(a, x, c_plus, c_minus);
-        let mut iterations = 0;
-        while e.residual.abs() > tol && iterations < 100 {
-            iterations += 1;
-            if e.residual > 0.0 {
-                lo = x;
-            } else {
-                hi = x;
-            }
-            let newton = if e.slope < 0.0 {
-                x - e.residual / e.slope
-            } else {
-                f64::NAN
-            };
-            // Newton on a piecewise-linear function is exact within a piece; fall back to
-            // bisection when the step leaves the bracket.
-            x = if newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
-            e = self.eval(a, x, c_plus, c_minus);
-            if hi - lo <= f64::EPSILON * (hi.abs() + lo.abs() + 1e-12) {
-                break;
-            }
+        let law = self.law(c_plus, c_minus);
+        let node = self.node();
+        let mut trial = law.predict(&node, a);
+        if !trial.converged() {
+            trial = law.refine(&node, a, trial);
         }
-        self.changed_branch = e.branch != self.branch;
-        self.branch = e.branch;
-        self.x = x;
-        self.friction = e.friction;
-        // Keep F_f = σ₀ (x − w): the anchor slides while friction is at its bound.
-        self.w = x - e.friction * self.inv_sigma0;
-        self.tension_motor = e.tension_motor;
-        self.tension_distal = e.tension_distal;
-        self.last_a = a;
-        if e.branch.0 {
-            if e.far_slope != self.gain_slope {
-                self.gain_slope = e.far_slope;
-                self.node_gain = self.k1 / (self.k1 + e.far_slope);
-            }
-            self.tangent_stiffness = e.far_slope * self.node_gain;
-        } else {
-            self.node_gain = 0.0;
-            self.tangent_stiffness = 0.0;
+        self.set_node(&law.settle(&node, a, &trial));
+    }
+
+    /// The law's constants under friction factors `c_plus`, `c_minus`.
+    #[inline(always)]
+    pub(crate) fn law(&self, c_plus: f64, c_minus: f64) -> Law {
+        Law {
+            k1: self.k1,
+            k2: self.k2,
+            sigma0: self.sigma0,
+            inv_sigma0: self.inv_sigma0,
+            c_plus,
+            c_minus,
         }
+    }
+
+    /// The state a solve changes.
+    #[inline(always)]
+    pub(crate) fn node(&self) -> Node {
+        Node {
+            x: self.x,
+            w: self.w,
+            tension_motor: self.tension_motor,
+            tension_distal: self.tension_distal,
+            friction: self.friction,
+            tangent_stiffness: self.tangent_stiffness,
+            last_a: self.last_a,
+            node_gain: self.node_gain,
+            gain_slope: self.gain_slope,
+            changed_branch: self.changed_branch,
+            branch: self.branch,
+        }
+    }
+
+    /// Sets the state a solve changes.
+    #[inline(always)]
+    pub(crate) fn set_node(&mut self, n: &Node) {
+        self.x = n.x;
+        self.w = n.w;
+        self.tension_motor = n.tension_motor;
+        self.tension_distal = n.tension_distal;
+        self.friction = n.friction;
+        self.tangent_stiffness = n.tangent_stiffness;
+        self.last_a = n.last_a;
+        self.node_gain = n.node_gain;
+        self.gain_slope = n.gain_slope;
+        self.changed_branch = n.changed_branch;
+        self.branch = n.branch;
     }
 }
 

@@ -400,6 +400,8 @@ pub struct ForceEnv {
     /// sin and cos of the gait phase 2πt/T, advanced by a rotation each control period.
     phase: (f64, f64),
     phase_step: (f64, f64),
+    /// sin and cos of this episode's bend phase.
+    bend_phase: (f64, f64),
     /// Encoder output angle at the end of pre-tension (origin of the observed travel).
     travel_origin: f64,
     needs_reset: bool,
@@ -454,6 +456,7 @@ impl ForceEnv {
             progress: Progress::default(),
             phase: (0.0, 1.0),
             phase_step: (0.0, 1.0),
+            bend_phase: (0.0, 1.0),
             travel_origin: 0.0,
             needs_reset: true,
         })
@@ -513,6 +516,7 @@ impl ForceEnv {
         self.reference = self.config.reference.instantiate(&mut self.rng)?;
         self.period = self.reference.period().unwrap_or(params.gait_period);
         self.params = params;
+        self.bend_phase = params.bend_phase.sin_cos();
         let dt = self.config.physics_dt();
         self.plant.reset(&params, dt)?;
         self.latency.reset(params.command_latency as usize, 0.0);
@@ -573,9 +577,7 @@ impl ForceEnv {
         self.begin_step(action, obs)?;
         while self.period_pending() {
             let u = self.begin_period();
-            for _ in 0..self.config.physics_substeps {
-                self.plant.step(u);
-            }
+            self.plant.run(u, self.config.physics_substeps);
             self.end_period();
         }
         Ok(self.finish_step(obs))
@@ -617,10 +619,10 @@ impl ForceEnv {
         self.latency.push(fraction * RATED_SPEED)
     }
 
-    /// One physics step of the plant (for lockstep batches).
+    /// The plant (for lockstep batches).
     #[inline]
-    pub(crate) fn physics_step(&mut self, u: f64) {
-        self.plant.step(u);
+    pub(crate) fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
     }
 
     /// Physics substeps per control period.
@@ -744,9 +746,7 @@ impl ForceEnv {
     fn control_period(&mut self, u: f64) {
         self.set_bend();
         let applied = self.latency.push(u);
-        for _ in 0..self.config.physics_substeps {
-            self.plant.step(applied);
-        }
+        self.plant.run(applied, self.config.physics_substeps);
         self.sample_sensors(applied);
     }
 
@@ -756,7 +756,7 @@ impl ForceEnv {
         let p = &self.params;
         if p.bend_amplitude > 0.0 {
             let (s, c) = self.phase;
-            let (sp, cp) = p.bend_phase.sin_cos();
+            let (sp, cp) = self.bend_phase;
             p.mu_theta * (1.0 + p.bend_amplitude * (s * cp + c * sp))
         } else {
             p.mu_theta

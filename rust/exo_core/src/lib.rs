@@ -32,6 +32,18 @@ pub mod sensors;
 pub mod servo;
 pub mod stress;
 
+/// `value` limited to `[min, max]` (for `min ≤ max`): what `f64::clamp` computes, without its
+/// check of the bounds, which stops a loop over lanes from vectorising.
+#[inline(always)]
+pub(crate) fn clamp(value: f64, min: f64, max: f64) -> f64 {
+    let v = if value < min { min } else { value };
+    if v > max {
+        max
+    } else {
+        v
+    }
+}
+
 pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome};
 pub use error::{Error, Result};
 pub use params::{PlantParams, PARAM_SPECS};

@@ -22,6 +22,12 @@ pub fn quantise(value: f64, step: f64) -> f64 {
     }
 }
 
+/// One step of the first-order low-pass filter with coefficient `alpha`.
+#[inline(always)]
+pub(crate) fn low_pass(filtered: f64, alpha: f64, input: f64) -> f64 {
+    filtered + alpha * (input - filtered)
+}
+
 /// Force sensor state.
 #[derive(Debug, Clone)]
 pub struct ForceSensor {
@@ -79,7 +85,23 @@ impl ForceSensor {
     #[inline]
     pub fn physics_step(&mut self, tension: f64) {
         let delayed = self.delay.push(tension);
-        self.filtered += self.alpha * (delayed - self.filtered);
+        self.filtered = low_pass(self.filtered, self.alpha, delayed);
+    }
+
+    /// The delay part of [`ForceSensor::physics_step`]: the tension that reaches the filter.
+    #[inline]
+    pub(crate) fn delay(&mut self, tension: f64) -> f64 {
+        self.delay.push(tension)
+    }
+
+    /// Filter coefficient α and state.
+    pub(crate) fn filter(&self) -> (f64, f64) {
+        (self.alpha, self.filtered)
+    }
+
+    /// Sets the filter state.
+    pub(crate) fn set_filtered(&mut self, filtered: f64) {
+        self.filtered = filtered;
     }
 
     /// The reading the controller gets now (draws one normal variate).

@@ -47,15 +47,52 @@ impl ServoGains {
     }
 }
 
+/// The loop's constants for one physics step `dt` and sheave lever `r_m / n`, with the sums and
+/// products of the implicit update that do not change from step to step precomputed (in the
+/// order the update evaluates them, so the result is the same to the bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoStep {
+    /// n κ, the motor-frame command per output-frame command.
+    pub command_gain: f64,
+    pub speed_max: f64,
+    pub ki: f64,
+    pub kp: f64,
+    pub torque_max: f64,
+    pub dt: f64,
+    pub lever: f64,
+    /// lever²
+    pub lever_sq: f64,
+    /// J_e / dt
+    pub inertia_dt: f64,
+    /// J_e / dt + K_i dt + K_p + b_e: the unsaturated update's denominator without the coupling.
+    pub free_denominator: f64,
+    /// J_e / dt + b_e: the saturated update's denominator without the coupling.
+    pub saturated_denominator: f64,
+}
+
+impl ServoStep {
+    /// Constants of gains `g` at physics step `dt` through `lever = r_m / n`.
+    pub fn new(g: &ServoGains, lever: f64, dt: f64) -> Self {
+        let inertia_dt = g.inertia / dt;
+        Self {
+            command_gain: g.gear_ratio * g.loop_gain,
+            speed_max: g.speed_max,
+            ki: g.ki,
+            kp: g.kp,
+            torque_max: g.torque_max,
+            dt,
+            lever,
+            lever_sq: lever * lever,
+            inertia_dt,
+            free_denominator: inertia_dt + g.ki * dt + g.kp + g.damping,
+            saturated_denominator: inertia_dt + g.damping,
+        }
+    }
+}
+
 /// State of the motor: speed, integrator and angle (motor frame).
-///
-/// A `Servo` caches a factor of its implicit update, so step it always with the same gains and
-/// time step (make a new one when they change).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Servo {
-    /// Coupling term and the inverse of the implicit update's denominator, cached because the
-    /// coupling only changes when the cable changes branch.
-    cache: (f64, f64),
     /// Motor speed ω (rad/s, motor frame).
     pub speed: f64,
     /// Integrator state ξ (rad).
@@ -66,25 +103,12 @@ pub struct Servo {
     pub torque: f64,
 }
 
-impl Default for Servo {
-    fn default() -> Self {
-        Self {
-            cache: (f64::NAN, 0.0),
-            speed: 0.0,
-            integrator: 0.0,
-            angle: 0.0,
-            torque: 0.0,
-        }
-    }
-}
-
 impl Servo {
     /// The steady state that tracks a constant output speed command `u` at no load.
     pub fn steady(g: &ServoGains, u: f64) -> Self {
         let motor_speed = g.gear_ratio * g.loop_gain * u.clamp(-g.speed_max, g.speed_max);
         let torque = g.damping * motor_speed;
         Self {
-            cache: (f64::NAN, 0.0),
             speed: motor_speed,
             integrator: (g.kp * motor_speed + torque) / g.ki,
             angle: 0.0,
@@ -94,7 +118,6 @@ impl Servo {
 
     /// Advances one step of `dt` under the output-frame command `u` and the cable's motor-side
     /// tension `tension` (N) with tangent stiffness `stiffness` (N/m) seen through `lever = r_m/n`.
-    #[inline]
     pub fn step(
         &mut self,
         g: &ServoGains,
@@ -104,30 +127,39 @@ impl Servo {
         lever: f64,
         dt: f64,
     ) {
-        let um = g.gear_ratio * g.loop_gain * u.clamp(-g.speed_max, g.speed_max);
-        let load = lever * tension;
-        let coupling = lever * lever * stiffness * dt;
-        let inertia_dt = g.inertia / dt;
-        let free = inertia_dt * self.speed - load;
+        *self = self.advance(&ServoStep::new(g, lever, dt), u, tension, stiffness);
+    }
+
+    /// The state one step of `c.dt` later (the update [`Servo::step`] applies). Branch-free, so
+    /// that a loop over the lanes of a lockstep batch vectorises.
+    #[inline(always)]
+    pub fn advance(self, c: &ServoStep, u: f64, tension: f64, stiffness: f64) -> Self {
+        let dt = c.dt;
+        let um = c.command_gain * crate::clamp(u, -c.speed_max, c.speed_max);
+        let load = c.lever * tension;
+        let coupling = c.lever_sq * stiffness * dt;
+        let free = c.inertia_dt * self.speed - load;
         // Unsaturated: τ = K_i ξ' − K_p ω' with ξ' = ξ + dt (u_m − ω').
-        if coupling != self.cache.0 {
-            self.cache = (
-                coupling,
-                1.0 / (inertia_dt + g.ki * dt + g.kp + g.damping + coupling),
-            );
-        }
-        let speed = (free + g.ki * (self.integrator + dt * um)) * self.cache.1;
+        let inverse = 1.0 / (c.free_denominator + coupling);
+        let speed = (free + c.ki * (self.integrator + dt * um)) * inverse;
         let integrator = self.integrator + dt * (um - speed);
-        let torque = g.ki * integrator - g.kp * speed;
-        if torque.abs() <= g.torque_max {
-            self.speed = speed;
-            self.integrator = integrator;
-            self.torque = torque;
-        } else {
-            let torque = g.torque_max.copysign(torque);
-            self.speed = (free + torque) / (inertia_dt + g.damping + coupling);
-            self.torque = torque;
+        let torque = c.ki * integrator - c.kp * speed;
+        // Saturated: the torque at its limit, the integrator held.
+        let held = c.torque_max.copysign(torque);
+        let held_speed = (free + held) / (c.saturated_denominator + coupling);
+        // Negated so that a NaN torque takes the saturated branch.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let saturated = !(torque.abs() <= c.torque_max);
+        let speed = if saturated { held_speed } else { speed };
+        Self {
+            speed,
+            integrator: if saturated {
+                self.integrator
+            } else {
+                integrator
+            },
+            angle: self.angle + dt * speed,
+            torque: if saturated { held } else { torque },
         }
-        self.angle += dt * self.speed;
     }
 }
