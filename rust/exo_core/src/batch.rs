@@ -10,7 +10,10 @@
 //! reset at once (drawing its next episode from its own master generator), and returns the first
 //! observation of the new episode in `obs`.
 
-use rayon::prelude::*;
+use std::any::Any;
+use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
 use crate::error::{Error, Result};
@@ -127,28 +130,16 @@ impl BatchEnv {
     /// Resets every environment; with `seed`, environment `i` gets `seed + i`.
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
         self.check("observation buffer", obs.len(), self.envs.len() * self.dim)?;
-        let dim = self.dim;
-        let run = |(i, (env, row)): (usize, (&mut ForceEnv, &mut [f32]))| {
+        let (n, dim) = (self.envs.len(), self.dim);
+        let envs = Rows(self.envs.as_mut_ptr());
+        let rows = Rows(obs.as_mut_ptr());
+        let run = move |i: usize| {
+            // SAFETY: `share` runs each index once, so these rows are disjoint, and within
+            // buffers that outlive the call.
+            let (env, row) = unsafe { (&mut envs.get(i, 1)[0], rows.get(i * dim, dim)) };
             env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)
         };
-        let min_len = self.min_split(self.envs.len());
-        self.envs
-            .par_iter_mut()
-            .zip(obs.par_chunks_mut(dim))
-            .enumerate()
-            .with_min_len(min_len)
-            .try_for_each(run)
-    }
-
-    /// The smallest piece rayon may split `items` work items into: all of them (no split, so
-    /// the calling thread does the work without handing it to the pool) for a batch below
-    /// [`PARALLEL_THRESHOLD`] or a one-thread pool, where a hand-off costs a wake-up each way.
-    fn min_split(&self, items: usize) -> usize {
-        if self.envs.len() < PARALLEL_THRESHOLD || rayon::current_num_threads() == 1 {
-            items.max(1)
-        } else {
-            1
-        }
+        share(n, n, &run)
     }
 
     /// Resets environment `i` (with its own `seed`, and parameters fixed by `overrides`).
@@ -205,40 +196,149 @@ impl BatchEnv {
             }
         }
         let dim = self.dim;
-        let g = GROUP;
-        #[allow(clippy::type_complexity)]
-        let run = |((((((envs, finals), acts), rows), rewards), terms), (truncs, lasts)): (
-            (
-                (
-                    (((&mut [ForceEnv], &mut [StepInfo]), &[f32]), &mut [f32]),
-                    &mut [f64],
-                ),
-                &mut [bool],
-            ),
-            (&mut [bool], &mut [f32]),
-        )| {
-            let group = Group {
-                envs,
-                final_infos: finals,
-                actions: acts,
-            };
-            step_group(group, rows, rewards, terms, truncs, lasts, dim)
+        let envs = Rows(self.envs.as_mut_ptr());
+        let finals = Rows(self.final_infos.as_mut_ptr());
+        let rows = Rows(out.obs.as_mut_ptr());
+        let rewards = Rows(out.rewards.as_mut_ptr());
+        let terminated = Rows(out.terminated.as_mut_ptr());
+        let truncated = Rows(out.truncated.as_mut_ptr());
+        let final_obs = Rows(out.final_obs.as_mut_ptr());
+        let step_block = move |i: usize| {
+            let (lo, len) = (i * GROUP, GROUP.min(n - i * GROUP));
+            // SAFETY: `share` runs each block once, so these slices are disjoint, and within
+            // buffers (checked above to hold n rows) that outlive the call.
+            unsafe {
+                let group = Group {
+                    envs: envs.get(lo, len),
+                    final_infos: finals.get(lo, len),
+                    actions: &actions[lo..lo + len],
+                };
+                step_group(
+                    group,
+                    rows.get(lo * dim, len * dim),
+                    rewards.get(lo, len),
+                    terminated.get(lo, len),
+                    truncated.get(lo, len),
+                    final_obs.get(lo * dim, len * dim),
+                    dim,
+                )
+            }
         };
-        let min_len = self.min_split(n.div_ceil(g));
-        self.envs
-            .par_chunks_mut(g)
-            .zip(self.final_infos.par_chunks_mut(g))
-            .zip(actions.par_chunks(g))
-            .zip(out.obs.par_chunks_mut(g * dim))
-            .zip(out.rewards.par_chunks_mut(g))
-            .zip(out.terminated.par_chunks_mut(g))
-            .zip(
-                out.truncated
-                    .par_chunks_mut(g)
-                    .zip(out.final_obs.par_chunks_mut(g * dim)),
-            )
-            .with_min_len(min_len)
-            .try_for_each(run)
+        let run = move |block: usize| {
+            for i in block * BLOCK..((block + 1) * BLOCK).min(n.div_ceil(GROUP)) {
+                step_block(i)?;
+            }
+            Ok(())
+        };
+        share(n, n.div_ceil(GROUP * BLOCK), &run)
+    }
+}
+
+/// Groups a worker takes at a time: contiguous, so that workers seldom write to the same cache
+/// line of the output buffers.
+const BLOCK: usize = 4;
+
+/// A buffer that [`share`]'s workers take disjoint rows of.
+struct Rows<T>(*mut T);
+
+impl<T> Clone for Rows<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Rows<T> {}
+
+// SAFETY: the workers only touch disjoint rows (see `Rows::get`), of types that are `Send`.
+unsafe impl<T: Send> Send for Rows<T> {}
+unsafe impl<T: Send> Sync for Rows<T> {}
+
+impl<T> Rows<T> {
+    /// Rows `start..start + len`.
+    ///
+    /// # Safety
+    /// They must lie within the buffer, and no other live reference may overlap them.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn get(&self, start: usize, len: usize) -> &mut [T] {
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(start), len) }
+    }
+}
+
+/// What stopped a worker of [`share`].
+enum Failure {
+    Error(Error),
+    Panic(Box<dyn Any + Send>),
+}
+
+/// The work of one [`share`] call, as its workers see it.
+struct Shared {
+    run: &'static (dyn Fn(usize) -> Result<()> + Sync),
+    items: usize,
+    next: AtomicUsize,
+    done: AtomicUsize,
+    failure: Mutex<Option<Failure>>,
+}
+
+impl Shared {
+    /// Runs items until none is left.
+    fn take(&self) {
+        loop {
+            let i = self.next.fetch_add(1, Ordering::AcqRel);
+            if i >= self.items {
+                return;
+            }
+            let failure = match catch_unwind(AssertUnwindSafe(|| (self.run)(i))) {
+                Ok(Ok(())) => None,
+                Ok(Err(e)) => Some(Failure::Error(e)),
+                Err(payload) => Some(Failure::Panic(payload)),
+            };
+            if let Some(f) = failure {
+                self.failure.lock().expect("failure").get_or_insert(f);
+            }
+            self.done.fetch_add(1, Ordering::Release);
+        }
+    }
+}
+
+/// Runs `run(i)` for every `i < items` of a batch of `n` environments, shared out among the
+/// calling thread and the other threads of the current rayon pool: each takes the next item
+/// until none is left. Below [`PARALLEL_THRESHOLD`] environments, or in a one-thread pool,
+/// the calling thread does all of it.
+///
+/// The caller works too and never sleeps: it waits for the items others took by yielding, and
+/// not at all for a helper that woke too late to take any (that one finds nothing to do). A
+/// rayon call from outside the pool (as from Python) instead hands all the work to the pool
+/// and sleeps until it is done, and waking a sleeping thread takes tens of microseconds on a
+/// virtual machine: at N = 1024 that hand-off cost about a fifth of a step on two threads.
+fn share(n: usize, items: usize, run: &(dyn Fn(usize) -> Result<()> + Sync)) -> Result<()> {
+    let helpers = (rayon::current_num_threads() - 1).min(items.saturating_sub(1));
+    if n < PARALLEL_THRESHOLD || helpers == 0 {
+        return (0..items).try_for_each(run);
+    }
+    // SAFETY: the helpers call `run` only for items they took, and this function returns only
+    // after every item is done, so no call outlives the borrow; a helper that starts later
+    // finds no item and never calls it.
+    let run: &'static (dyn Fn(usize) -> Result<()> + Sync) = unsafe { std::mem::transmute(run) };
+    let shared = Arc::new(Shared {
+        run,
+        items,
+        next: AtomicUsize::new(0),
+        done: AtomicUsize::new(0),
+        failure: Mutex::new(None),
+    });
+    for _ in 0..helpers {
+        let shared = Arc::clone(&shared);
+        rayon::spawn(move || shared.take());
+    }
+    shared.take();
+    while shared.done.load(Ordering::Acquire) < items {
+        std::thread::yield_now();
+    }
+    let failure = shared.failure.lock().expect("failure").take();
+    match failure {
+        None => Ok(()),
+        Some(Failure::Error(e)) => Err(e),
+        Some(Failure::Panic(payload)) => resume_unwind(payload),
     }
 }
 
@@ -334,7 +434,13 @@ mod tests {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| {
+        pool.install(|| record(n))
+    }
+
+    /// Observations and rewards of `n` environments over 120 steps with resets, stepped from
+    /// the current thread (a pool's worker, or outside any pool as from Python).
+    fn record(n: usize) -> Vec<f32> {
+        {
             let mut batch = BatchEnv::new(config(), n).unwrap();
             let dim = batch.observation_dim();
             let mut obs = vec![0.0; n * dim];
@@ -361,12 +467,64 @@ mod tests {
                 record.extend(rew.iter().map(|&r| r as f32));
             }
             record
-        })
+        }
     }
 
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
-        assert_eq!(run(200, 1), run(200, 2));
+        let one = run(200, 1);
+        assert_eq!(one, run(200, 2));
+        assert_eq!(one, run(200, 3));
+        // Called from outside any pool, as from Python: the caller works beside the global
+        // pool's threads.
+        assert_eq!(one, record(200));
+    }
+
+    fn shared_out(threads: usize, run: &(dyn Fn(usize) -> Result<()> + Sync)) -> Result<()> {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| share(1000, 100, run))
+    }
+
+    #[test]
+    fn every_item_runs_once_and_failures_reach_the_caller() {
+        let counts: Vec<AtomicUsize> = (0..100).map(|_| AtomicUsize::new(0)).collect();
+        shared_out(2, &|i| {
+            counts[i].fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        })
+        .unwrap();
+        assert!(counts.iter().all(|c| c.load(Ordering::Relaxed) == 1));
+        let error = shared_out(2, &|i| {
+            if i == 37 {
+                Err(Error::State("item 37".into()))
+            } else {
+                Ok(())
+            }
+        });
+        assert!(matches!(error, Err(Error::State(m)) if m == "item 37"));
+        // A panic in any item, on whichever thread, is raised again in the caller once
+        // every item has finished.
+        for threads in [1, 2] {
+            let finished = AtomicUsize::new(0);
+            let panic = catch_unwind(AssertUnwindSafe(|| {
+                shared_out(threads, &|i| {
+                    assert!(i != 61, "item 61");
+                    finished.fetch_add(1, Ordering::Relaxed);
+                    Ok(())
+                })
+            }))
+            .unwrap_err();
+            assert_eq!(
+                crate::error::panic_message(panic.as_ref()).as_deref(),
+                Some("item 61")
+            );
+            if threads == 2 {
+                assert_eq!(finished.load(Ordering::Relaxed), 99);
+            }
+        }
     }
 
     #[test]

@@ -497,6 +497,8 @@ fn run_lanes<const L: usize>(slots: &mut [Option<&mut Plant>; L], commands: &[f6
         for (u, d) in delayed.iter().zip(distal.iter_mut()).take(m) {
             lanes.step(u, d);
         }
+        // All the delays first, then all the filtering: a vector load of a row just written
+        // lane by lane would wait for the stores to drain.
         for row in distal.iter_mut().take(m) {
             for (i, plant) in plants.iter_mut().flatten().enumerate() {
                 row[i] = plant.force_sensor.delay(row[i]);
@@ -504,6 +506,8 @@ fn run_lanes<const L: usize>(slots: &mut [Option<&mut Plant>; L], commands: &[f6
             for i in n..L {
                 row[i] = row[n - 1];
             }
+        }
+        for row in distal.iter().take(m) {
             lanes.filter(row);
         }
         left -= m;
