@@ -5,6 +5,7 @@ use exo_core::batch::{BatchEnv, StepBuffers};
 use exo_core::env::{EnvConfig, ForceEnv};
 use exo_core::randomize::Randomization;
 use std::hint::black_box;
+use std::time::Instant;
 
 fn bench_step(c: &mut Criterion) {
     for (name, randomization) in [
@@ -62,25 +63,32 @@ fn bench_batch(c: &mut Criterion) {
         let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
         pool.install(|| batch.reset(Some(0), &mut obs)).unwrap();
         let mut k = 0u64;
+        let mut actions = vec![0.0f32; n];
+        // The stepping loop runs in the pool, as a training loop's thread would call the batch,
+        // so that the timing has no hand-off into the pool per step.
         group.bench_function(format!("threads_{threads}"), |b| {
-            b.iter(|| {
-                k += 1;
-                let a = 0.3 * ((k as f32) * 0.004).sin();
-                let actions = vec![a; n];
+            b.iter_custom(|iters| {
                 pool.install(|| {
-                    batch.step(
-                        &actions,
-                        StepBuffers {
-                            obs: &mut obs,
-                            rewards: &mut rew,
-                            terminated: &mut term,
-                            truncated: &mut trunc,
-                            final_obs: &mut last,
-                        },
-                    )
+                    let start = Instant::now();
+                    for _ in 0..iters {
+                        k += 1;
+                        actions.fill(0.3 * ((k as f32) * 0.004).sin());
+                        batch
+                            .step(
+                                &actions,
+                                StepBuffers {
+                                    obs: &mut obs,
+                                    rewards: &mut rew,
+                                    terminated: &mut term,
+                                    truncated: &mut trunc,
+                                    final_obs: &mut last,
+                                },
+                            )
+                            .unwrap();
+                        black_box(&obs);
+                    }
+                    start.elapsed()
                 })
-                .unwrap();
-                black_box(&obs);
             })
         });
     }

@@ -32,16 +32,30 @@ fn main() {
             (vec![0.0; batch], vec![false; batch], vec![false; batch]);
         b.reset(Some(0), &mut obs).unwrap();
         let steps = n / batch as u64;
-        for k in 0..steps {
-            let actions = vec![0.3 * ((k as f32) * 0.004).sin(); batch];
-            let out = StepBuffers {
-                obs: &mut obs,
-                rewards: &mut rew,
-                terminated: &mut term,
-                truncated: &mut trunc,
-                final_obs: &mut last,
-            };
-            b.step(&actions, out).unwrap();
+        // With PROFILE_POOL=k the loop runs inside a k-thread pool (as criterion's batch
+        // benchmark does) instead of beside the global pool (as calls from Python do).
+        let pool = std::env::var("PROFILE_POOL").ok().map(|k| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(k.parse().unwrap())
+                .build()
+                .unwrap()
+        });
+        let mut stepping = || {
+            for k in 0..steps {
+                let actions = vec![0.3 * ((k as f32) * 0.004).sin(); batch];
+                let out = StepBuffers {
+                    obs: &mut obs,
+                    rewards: &mut rew,
+                    terminated: &mut term,
+                    truncated: &mut trunc,
+                    final_obs: &mut last,
+                };
+                b.step(&actions, out).unwrap();
+            }
+        };
+        match &pool {
+            Some(p) => p.install(stepping),
+            None => stepping(),
         }
         println!(
             "{:.1} ns/env-step",

@@ -236,7 +236,7 @@ impl BatchEnv {
 
 /// Groups a worker takes at a time: contiguous, so that workers seldom write to the same cache
 /// line of the output buffers.
-const BLOCK: usize = 4;
+const BLOCK: usize = 2;
 
 /// A buffer that [`share`]'s workers take disjoint rows of.
 struct Rows<T>(*mut T);
@@ -529,41 +529,58 @@ mod tests {
 
     #[test]
     fn env_i_matches_a_single_env_seeded_with_seed_plus_i() {
-        let n = 5;
-        let mut batch = BatchEnv::new(config(), n).unwrap();
-        let dim = batch.observation_dim();
-        let mut obs = vec![0.0; n * dim];
-        let mut last = vec![0.0; n * dim];
-        let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-        batch.reset(Some(100), &mut obs).unwrap();
-        let mut single = ForceEnv::new(config()).unwrap();
-        let mut sobs = vec![0.0; dim];
-        single.reset(Some(103), &[], &mut sobs).unwrap();
-        assert_eq!(&obs[3 * dim..4 * dim], &sobs[..]);
-        for k in 0..200 {
-            let actions: Vec<f32> = (0..n)
-                .map(|i| 0.2 * ((k * (i + 1)) as f32 * 0.05).cos())
+        // 5, 13 and 45 environments: the 8-, 16- and 32-lane kernels, and a batch of a full
+        // group of 32 and a remainder of 13.
+        for n in [5, 13, 45] {
+            let watched = [0, 3, n - 1];
+            let mut batch = BatchEnv::new(config(), n).unwrap();
+            let dim = batch.observation_dim();
+            let mut obs = vec![0.0; n * dim];
+            let mut last = vec![0.0; n * dim];
+            let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+            batch.reset(Some(100), &mut obs).unwrap();
+            let mut singles: Vec<(usize, ForceEnv, Vec<f32>)> = watched
+                .iter()
+                .map(|&i| {
+                    let mut env = ForceEnv::new(config()).unwrap();
+                    let mut sobs = vec![0.0; dim];
+                    env.reset(Some(100 + i as u64), &[], &mut sobs).unwrap();
+                    assert_eq!(&obs[i * dim..(i + 1) * dim], &sobs[..]);
+                    (i, env, sobs)
+                })
                 .collect();
-            batch
-                .step(
-                    &actions,
-                    StepBuffers {
-                        obs: &mut obs,
-                        rewards: &mut rew,
-                        terminated: &mut term,
-                        truncated: &mut trunc,
-                        final_obs: &mut last,
-                    },
-                )
-                .unwrap();
-            let r = single.step(actions[3] as f64, &mut sobs).unwrap();
-            assert_eq!(rew[3], r.reward);
-            assert_eq!((term[3], trunc[3]), (r.terminated, r.truncated));
-            if r.terminated || r.truncated {
-                assert_eq!(&last[3 * dim..4 * dim], &sobs[..]);
-                single.reset(None, &[], &mut sobs).unwrap();
+            for k in 0..200 {
+                let actions: Vec<f32> = (0..n)
+                    .map(|i| 0.2 * ((k * (i + 1)) as f32 * 0.05).cos())
+                    .collect();
+                batch
+                    .step(
+                        &actions,
+                        StepBuffers {
+                            obs: &mut obs,
+                            rewards: &mut rew,
+                            terminated: &mut term,
+                            truncated: &mut trunc,
+                            final_obs: &mut last,
+                        },
+                    )
+                    .unwrap();
+                for (i, single, sobs) in singles.iter_mut() {
+                    let i = *i;
+                    let r = single.step(actions[i] as f64, sobs).unwrap();
+                    assert_eq!(rew[i], r.reward);
+                    assert_eq!((term[i], trunc[i]), (r.terminated, r.truncated));
+                    if r.terminated || r.truncated {
+                        assert_eq!(&last[i * dim..(i + 1) * dim], &sobs[..]);
+                        single.reset(None, &[], sobs).unwrap();
+                    }
+                    assert_eq!(
+                        &obs[i * dim..(i + 1) * dim],
+                        &sobs[..],
+                        "n {n} env {i} step {k}"
+                    );
+                }
             }
-            assert_eq!(&obs[3 * dim..4 * dim], &sobs[..], "step {k}");
         }
     }
 

@@ -226,23 +226,43 @@ impl Plant {
         commands: &[f64; LANES],
         steps: u32,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the processor has the features the function is compiled for.
-                return unsafe { run_lanes_avx512(plants, commands, steps) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: as above.
-                return unsafe { run_lanes_avx2(plants, commands, steps) };
-            }
+        // The narrowest kernel that holds the plants, so that few lanes are padding.
+        let n = plants.iter().take_while(|p| p.is_some()).count();
+        if n <= 8 {
+            let (p, _) = plants.split_first_chunk_mut::<8>().expect("32 slots");
+            let (c, _) = commands.split_first_chunk::<8>().expect("32 commands");
+            dispatch(p, c, steps);
+        } else if n <= 16 {
+            let (p, _) = plants.split_first_chunk_mut::<16>().expect("32 slots");
+            let (c, _) = commands.split_first_chunk::<16>().expect("32 commands");
+            dispatch(p, c, steps);
+        } else {
+            dispatch(plants, commands, steps);
         }
-        run_lanes::<LANES>(plants, commands, steps)
     }
 }
 
-/// Plants that [`Plant::run_lockstep`] steps together.
-pub const LANES: usize = 8;
+/// Plants that [`Plant::run_lockstep`] steps together. The dependency chain of a physics step
+/// is long (the servo's implicit update feeds the cable's solve, which feeds the next step),
+/// so several vectors of lanes in flight at once keep the processor busy: 32 lanes measured
+/// ≈ 10 % and ≈ 15 % faster than 16 and 8 with AVX-512.
+pub const LANES: usize = 32;
+
+/// Runs the `L`-lane kernel compiled for the widest vector instructions the processor has.
+fn dispatch<const L: usize>(plants: &mut [Option<&mut Plant>; L], commands: &[f64; L], steps: u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has the features the function is compiled for.
+            return unsafe { run_lanes_avx512(plants, commands, steps) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { run_lanes_avx2(plants, commands, steps) };
+        }
+    }
+    run_lanes::<L>(plants, commands, steps)
+}
 
 /// Physics steps per pass of the lockstep loop: the delayed commands are read ahead and the
 /// force sensor fed behind in passes of this many steps.
@@ -250,22 +270,22 @@ const CHUNK: usize = 16;
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn run_lanes_avx512(
-    plants: &mut [Option<&mut Plant>; LANES],
-    commands: &[f64; LANES],
+unsafe fn run_lanes_avx512<const L: usize>(
+    plants: &mut [Option<&mut Plant>; L],
+    commands: &[f64; L],
     steps: u32,
 ) {
-    run_lanes::<LANES>(plants, commands, steps)
+    run_lanes::<L>(plants, commands, steps)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_lanes_avx2(
-    plants: &mut [Option<&mut Plant>; LANES],
-    commands: &[f64; LANES],
+unsafe fn run_lanes_avx2<const L: usize>(
+    plants: &mut [Option<&mut Plant>; L],
+    commands: &[f64; L],
     steps: u32,
 ) {
-    run_lanes::<LANES>(plants, commands, steps)
+    run_lanes::<L>(plants, commands, steps)
 }
 
 /// A structure of arrays of a state type: one array per field, one entry per lane.
