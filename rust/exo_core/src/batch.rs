@@ -58,7 +58,15 @@ impl BatchEnv {
     /// `n` environments of `config` (call [`BatchEnv::reset`] before stepping).
     pub fn new(config: EnvConfig, n: usize) -> Result<Self> {
         check_count(n)?;
-        Self::from_configs(vec![config; n])
+        let config = std::sync::Arc::new(config);
+        let envs = (0..n)
+            .map(|_| ForceEnv::shared(config.clone()))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            dim: config.observation_dim(),
+            final_infos: vec![StepInfo::default(); n],
+            envs,
+        })
     }
 
     /// One environment per configuration, for evaluating a policy on many conditions at once
@@ -366,8 +374,9 @@ fn step_group(
         final_infos,
         actions,
     } = group;
-    for ((env, &a), row) in envs.iter_mut().zip(actions).zip(obs.chunks(dim)) {
-        env.begin_step(a as f64, row)?;
+    // The batch checked the buffers' lengths.
+    for (env, &a) in envs.iter_mut().zip(actions) {
+        env.begin_step(a as f64)?;
     }
     let substeps = envs[0].substeps();
     let mut commands = [0.0f64; GROUP];

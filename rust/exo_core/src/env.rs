@@ -9,6 +9,8 @@
 //! from which the episode's parameters, its reference (for random profiles) and all sensor noise
 //! are drawn. An episode therefore depends only on the seed and the number of resets since.
 
+use std::sync::Arc;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -377,7 +379,7 @@ pub struct StepOutcome {
 
 /// One environment.
 pub struct ForceEnv {
-    config: EnvConfig,
+    config: Arc<EnvConfig>,
     base: Option<Box<dyn Controller>>,
     base_next: f64,
     scratch: Vec<f32>,
@@ -422,6 +424,12 @@ struct Progress {
 impl ForceEnv {
     /// A new environment (call [`ForceEnv::reset`] before stepping).
     pub fn new(config: EnvConfig) -> Result<Self> {
+        Self::shared(Arc::new(config))
+    }
+
+    /// A new environment of a configuration shared with others (a batch's environments share
+    /// one, so that it takes one place in the processor's caches instead of one each).
+    pub fn shared(config: Arc<EnvConfig>) -> Result<Self> {
         config.validate()?;
         let base = match &config.residual {
             Some(r) => Some(preset::build(&r.base, config.control_dt, &r.settings)?),
@@ -574,7 +582,8 @@ impl ForceEnv {
 
     /// Applies `action` (fraction of the rated speed, in [−1, 1]) and writes the observation.
     pub fn step(&mut self, action: f64, obs: &mut [f32]) -> Result<StepOutcome> {
-        self.begin_step(action, obs)?;
+        self.check_obs(obs)?;
+        self.begin_step(action)?;
         while self.period_pending() {
             let u = self.begin_period();
             self.plant.run(u, self.config.physics_substeps);
@@ -583,17 +592,17 @@ impl ForceEnv {
         Ok(self.finish_step(obs))
     }
 
-    /// First phase of [`ForceEnv::step`]: checks and stores the action.
+    /// First phase of [`ForceEnv::step`]: checks and stores the action (the caller checks the
+    /// observation buffer's length).
     ///
     /// The phases let a batch run the physics of several environments in lockstep, which
     /// overlaps their independent dependency chains; they compute exactly what `step` does.
-    pub(crate) fn begin_step(&mut self, action: f64, obs: &[f32]) -> Result<()> {
+    pub(crate) fn begin_step(&mut self, action: f64) -> Result<()> {
         if self.needs_reset {
             return Err(Error::State(
                 "the episode has ended (or never started): call reset() before step()".into(),
             ));
         }
-        self.check_obs(obs)?;
         check_range("action", action, -1.0, 1.0)?;
         self.progress = Progress {
             action,
