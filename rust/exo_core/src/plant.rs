@@ -226,9 +226,17 @@ impl Plant {
         commands: &[f64; LANES],
         steps: u32,
     ) {
-        // The narrowest kernel that holds the plants, so that few lanes are padding.
+        // The narrowest kernel that holds the plants, so that few lanes are padding (a plant
+        // alone, as in the last of a group's pre-tensioning periods, takes the one-lane kernel).
         let n = plants.iter().take_while(|p| p.is_some()).count();
-        if n <= 8 {
+        if n == 1 {
+            let (p, _) = plants.split_first_chunk_mut::<1>().expect("32 slots");
+            run_lanes::<1>(p, &[commands[0]], steps);
+        } else if n <= 4 {
+            let (p, _) = plants.split_first_chunk_mut::<4>().expect("32 slots");
+            let (c, _) = commands.split_first_chunk::<4>().expect("32 commands");
+            dispatch(p, c, steps);
+        } else if n <= 8 {
             let (p, _) = plants.split_first_chunk_mut::<8>().expect("32 slots");
             let (c, _) = commands.split_first_chunk::<8>().expect("32 commands");
             dispatch(p, c, steps);
@@ -244,8 +252,9 @@ impl Plant {
 
 /// Plants that [`Plant::run_lockstep`] steps together. The dependency chain of a physics step
 /// is long (the servo's implicit update feeds the cable's solve, which feeds the next step),
-/// so several vectors of lanes in flight at once keep the processor busy: 32 lanes measured
-/// ≈ 10 % and ≈ 15 % faster than 16 and 8 with AVX-512.
+/// so several vectors of lanes in flight at once keep the processor busy: with AVX-512, 16
+/// lanes measured ≈ 10 % faster per environment than 8 (N = 1024, one thread), and 32 another
+/// ≈ 5 %.
 pub const LANES: usize = 32;
 
 /// Runs the `L`-lane kernel compiled for the widest vector instructions the processor has.
