@@ -24,7 +24,7 @@ from exo_env import _core
 from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv, check_seed
 
 #: Per-environment quantities reported in the Gymnasium vector env's ``infos``.
-INFO_KEYS = ("time", "force", "force_measured", "force_ref", "tension_motor", "speed", "command")
+INFO_KEYS = _core.BatchCore.INFO_FIELDS
 
 ENV_CLASSES: dict[str, type[BowdenForceEnv]] = {
     "exo_env/BowdenForce-v0": BowdenForceEnv,
@@ -167,16 +167,16 @@ class BowdenForceVectorEnv(VectorEnv):
         self.observation_names = template.observation_names
         self.dt = template.dt
         self.render_mode = None
-        self._info_buffers = {k: np.zeros(self.num_envs) for k in INFO_KEYS}
         self._all = np.ones(self.num_envs, dtype=bool)
+        self._masks = {f"_{key}": self._all for key in INFO_KEYS}
         self.spec = None
 
     def _infos(self) -> dict[str, Any]:
-        self._batch.core.infos(self._info_buffers)
-        infos: dict[str, Any] = {}
-        for key, values in self._info_buffers.items():
-            infos[key] = values.copy()
-            infos[f"_{key}"] = self._all
+        # A fresh table each step (the caller may keep its rows), filled in one pass in Rust.
+        table = np.empty((len(INFO_KEYS), self.num_envs))
+        self._batch.core.infos(table)
+        infos: dict[str, Any] = dict(zip(INFO_KEYS, table, strict=True))
+        infos.update(self._masks)
         return infos
 
     def reset(
@@ -208,9 +208,10 @@ class BowdenForceVectorEnv(VectorEnv):
                 final[i] = b.final_obs[i].copy()
             infos["final_obs"] = final
             infos["_final_obs"] = done.copy()
-            self._batch.core.infos(self._info_buffers, final=True)
+            table = np.empty((len(INFO_KEYS), self.num_envs))
+            self._batch.core.infos(table, final=True)
             infos["final_info"] = {}
-            for key, values in self._info_buffers.items():
+            for key, values in zip(INFO_KEYS, table, strict=True):
                 infos["final_info"][key] = np.where(done, values, 0.0)
                 infos["final_info"][f"_{key}"] = done.copy()
             infos["_final_info"] = done.copy()

@@ -36,21 +36,40 @@ fn bench_step(c: &mut Criterion) {
     }
 }
 
-/// A batch of 1024 randomised environments with autoreset (default episodes, so resets and
-/// pre-tensioning are included), on one thread and on all, in control steps per second.
+/// A batch of 1024 environments with autoreset (default episodes, so resets and
+/// pre-tensioning are included), on one thread and on all, in control steps per second:
+/// `batch_1024` with the training ranges' randomised parameters, `batch_1024_nominal` with the
+/// default (nominal) ones of `exo_env/BowdenForce-v0`.
 /// `BENCH_EPISODE=3600` sets hour-long episodes to time stepping alone.
+///
+/// The loop calls the batch as Python does: from a thread outside the pool, which works beside
+/// the global pool's threads (`threads_N`, all cores); `threads_1` runs the loop inside a
+/// one-thread pool, where the batch steps on the calling thread alone.
 fn bench_batch(c: &mut Criterion) {
+    for (name, randomization) in [
+        ("batch_1024", Randomization::training()),
+        ("batch_1024_nominal", Randomization::none()),
+    ] {
+        bench_batch_of(c, name, randomization);
+    }
+}
+
+fn bench_batch_of(c: &mut Criterion, name: &str, randomization: Randomization) {
     let n = 1024;
-    let mut group = c.benchmark_group("batch_1024");
+    let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Elements(n as u64));
     let all = std::thread::available_parallelism().map_or(1, |p| p.get());
+    // The global pool has one thread per core (it may already exist, with that default).
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(all)
+        .build_global();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     for threads in [1, all] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
         let config = EnvConfig {
-            randomization: Randomization::training(),
+            randomization: randomization.clone(),
             episode_seconds: std::env::var("BENCH_EPISODE")
                 .ok()
                 .and_then(|v| v.parse().ok()),
@@ -61,34 +80,37 @@ fn bench_batch(c: &mut Criterion) {
         let mut obs = vec![0.0f32; n * dim];
         let mut last = vec![0.0f32; n * dim];
         let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-        pool.install(|| batch.reset(Some(0), &mut obs)).unwrap();
+        batch.reset(Some(0), &mut obs).unwrap();
         let mut k = 0u64;
         let mut actions = vec![0.0f32; n];
-        // The stepping loop runs in the pool, as a training loop's thread would call the batch,
-        // so that the timing has no hand-off into the pool per step.
+        let mut run = |iters: u64| {
+            let start = Instant::now();
+            for _ in 0..iters {
+                k += 1;
+                actions.fill(0.3 * ((k as f32) * 0.004).sin());
+                batch
+                    .step(
+                        &actions,
+                        StepBuffers {
+                            obs: &mut obs,
+                            rewards: &mut rew,
+                            terminated: &mut term,
+                            truncated: &mut trunc,
+                            final_obs: &mut last,
+                        },
+                    )
+                    .unwrap();
+                black_box(&obs);
+            }
+            start.elapsed()
+        };
         group.bench_function(format!("threads_{threads}"), |b| {
             b.iter_custom(|iters| {
-                pool.install(|| {
-                    let start = Instant::now();
-                    for _ in 0..iters {
-                        k += 1;
-                        actions.fill(0.3 * ((k as f32) * 0.004).sin());
-                        batch
-                            .step(
-                                &actions,
-                                StepBuffers {
-                                    obs: &mut obs,
-                                    rewards: &mut rew,
-                                    terminated: &mut term,
-                                    truncated: &mut trunc,
-                                    final_obs: &mut last,
-                                },
-                            )
-                            .unwrap();
-                        black_box(&obs);
-                    }
-                    start.elapsed()
-                })
+                if threads == 1 {
+                    one.install(|| run(iters))
+                } else {
+                    run(iters)
+                }
             })
         });
     }

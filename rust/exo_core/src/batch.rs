@@ -38,6 +38,9 @@ pub struct StepBuffers<'a> {
 pub struct BatchEnv {
     envs: Vec<ForceEnv>,
     final_infos: Vec<StepInfo>,
+    /// Copies of the environments' latest reports, written while each is in the caches, so
+    /// that reading them all is one pass over one array.
+    infos: Vec<StepInfo>,
     dim: usize,
 }
 
@@ -65,6 +68,7 @@ impl BatchEnv {
         Ok(Self {
             dim: config.observation_dim(),
             final_infos: vec![StepInfo::default(); n],
+            infos: vec![StepInfo::default(); n],
             envs,
         })
     }
@@ -91,6 +95,7 @@ impl BatchEnv {
         Ok(Self {
             envs,
             final_infos: vec![StepInfo::default(); n],
+            infos: vec![StepInfo::default(); n],
             dim,
         })
     }
@@ -116,8 +121,8 @@ impl BatchEnv {
     }
 
     /// The latest report of every environment (after an autoreset: that of the reset).
-    pub fn infos(&self) -> impl Iterator<Item = &StepInfo> {
-        self.envs.iter().map(|e| e.info())
+    pub fn infos(&self) -> &[StepInfo] {
+        &self.infos
     }
 
     /// The report of the last step of each environment's latest finished episode.
@@ -140,12 +145,21 @@ impl BatchEnv {
         self.check("observation buffer", obs.len(), self.envs.len() * self.dim)?;
         let (n, dim) = (self.envs.len(), self.dim);
         let envs = Rows(self.envs.as_mut_ptr());
+        let infos = Rows(self.infos.as_mut_ptr());
         let rows = Rows(obs.as_mut_ptr());
         let run = move |i: usize| {
             // SAFETY: `share` runs each index once, so these rows are disjoint, and within
             // buffers that outlive the call.
-            let (env, row) = unsafe { (&mut envs.get(i, 1)[0], rows.get(i * dim, dim)) };
-            env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)
+            let (env, info, row) = unsafe {
+                (
+                    &mut envs.get(i, 1)[0],
+                    &mut infos.get(i, 1)[0],
+                    rows.get(i * dim, dim),
+                )
+            };
+            env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)?;
+            *info = *env.info();
+            Ok(())
         };
         share(n, n, &run)
     }
@@ -166,7 +180,9 @@ impl BatchEnv {
                 max: (self.envs.len() - 1) as f64,
             });
         }
-        self.envs[i].reset(seed, overrides, obs_row)
+        self.envs[i].reset(seed, overrides, obs_row)?;
+        self.infos[i] = *self.envs[i].info();
+        Ok(())
     }
 
     /// Steps every environment with its action (fraction of the rated speed, in [−1, 1]).
@@ -206,6 +222,7 @@ impl BatchEnv {
         let dim = self.dim;
         let envs = Rows(self.envs.as_mut_ptr());
         let finals = Rows(self.final_infos.as_mut_ptr());
+        let latest = Rows(self.infos.as_mut_ptr());
         let rows = Rows(out.obs.as_mut_ptr());
         let rewards = Rows(out.rewards.as_mut_ptr());
         let terminated = Rows(out.terminated.as_mut_ptr());
@@ -219,6 +236,7 @@ impl BatchEnv {
                 let group = Group {
                     envs: envs.get(lo, len),
                     final_infos: finals.get(lo, len),
+                    infos: latest.get(lo, len),
                     actions: &actions[lo..lo + len],
                 };
                 step_group(
@@ -357,6 +375,7 @@ pub const GROUP: usize = LANES;
 struct Group<'a> {
     envs: &'a mut [ForceEnv],
     final_infos: &'a mut [StepInfo],
+    infos: &'a mut [StepInfo],
     actions: &'a [f32],
 }
 
@@ -372,6 +391,7 @@ fn step_group(
     let Group {
         envs,
         final_infos,
+        infos,
         actions,
     } = group;
     // The batch checked the buffers' lengths.
@@ -421,6 +441,7 @@ fn step_group(
             final_infos[k] = *env.info();
             env.reset(None, &[], row)?;
         }
+        infos[k] = *env.info();
     }
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! released, reading actions from and writing results into preallocated numpy arrays.
 
 use exo_core::batch::{BatchEnv, StepBuffers};
-use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2};
+use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -130,44 +130,63 @@ impl BatchCore {
         guard::finish(&mut self.guard, "batch", outcome)
     }
 
-    /// Fills arrays of per-environment quantities of the last step (or, with `final`, of the
-    /// last step of each one's latest finished episode): any of `force`, `force_measured`,
-    /// `force_ref`, `tension_motor`, `speed`, `command`, `time`.
+    /// The quantities `infos` writes, in the order of its rows.
+    #[classattr]
+    #[allow(non_snake_case)]
+    #[allow(clippy::type_complexity)]
+    fn INFO_FIELDS() -> (
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+    ) {
+        (
+            "time",
+            "force",
+            "force_measured",
+            "force_ref",
+            "tension_motor",
+            "speed",
+            "command",
+        )
+    }
+
+    /// Fills `out` (float64, shape `(7, num_envs)`, C-contiguous) with the per-environment
+    /// quantities of the last step, one row per name of `INFO_FIELDS` (with `final`, those of
+    /// the last step of each one's latest finished episode).
     #[pyo3(signature = (out, r#final = false))]
-    fn infos(&self, out: &Bound<'_, PyDict>, r#final: bool) -> PyResult<()> {
-        for (key, array) in out.iter() {
-            let key: String = key.extract()?;
-            let mut array: PyReadwriteArray1<'_, f64> = array.extract()?;
-            let slice = slice_mut(&mut array, &key)?;
-            if slice.len() != self.batch.len() {
-                return Err(PyValueError::new_err(format!(
-                    "infos['{key}'] needs length {}, got {}",
-                    self.batch.len(),
-                    slice.len()
-                )));
-            }
-            let get: fn(&exo_core::StepInfo) -> f64 = match key.as_str() {
-                "force" => |i| i.force,
-                "force_measured" => |i| i.force_measured,
-                "force_ref" => |i| i.force_ref,
-                "tension_motor" => |i| i.tension_motor,
-                "speed" => |i| i.speed,
-                "command" => |i| i.command,
-                "time" => |i| i.time,
-                other => {
-                    return Err(PyValueError::new_err(format!(
-                        "unknown info `{other}`; allowed: force, force_measured, force_ref, tension_motor, speed, command, time"
-                    )))
-                }
-            };
-            if r#final {
-                for (v, info) in slice.iter_mut().zip(self.batch.final_infos()) {
-                    *v = get(info);
-                }
-            } else {
-                for (v, info) in slice.iter_mut().zip(self.batch.infos()) {
-                    *v = get(info);
-                }
+    fn infos(&self, mut out: PyReadwriteArray2<'_, f64>, r#final: bool) -> PyResult<()> {
+        let n = self.batch.len();
+        let fields = 7;
+        if out.shape() != [fields, n] {
+            return Err(PyValueError::new_err(format!(
+                "infos out needs shape ({fields}, {n}), got {:?}",
+                out.shape()
+            )));
+        }
+        let table = out
+            .as_slice_mut()
+            .map_err(|_| PyValueError::new_err("infos out must be a C-contiguous array"))?;
+        let infos = if r#final {
+            self.batch.final_infos()
+        } else {
+            self.batch.infos()
+        };
+        for (i, info) in infos.iter().enumerate() {
+            let values = [
+                info.time,
+                info.force,
+                info.force_measured,
+                info.force_ref,
+                info.tension_motor,
+                info.speed,
+                info.command,
+            ];
+            for (row, v) in values.into_iter().enumerate() {
+                table[row * n + i] = v;
             }
         }
         Ok(())
