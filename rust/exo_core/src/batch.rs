@@ -12,7 +12,7 @@
 
 use std::any::Any;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
@@ -228,9 +228,9 @@ impl BatchEnv {
         let terminated = Rows(out.terminated.as_mut_ptr());
         let truncated = Rows(out.truncated.as_mut_ptr());
         let final_obs = Rows(out.final_obs.as_mut_ptr());
-        let step_block = move |i: usize| {
+        let run = move |i: usize| {
             let (lo, len) = (i * GROUP, GROUP.min(n - i * GROUP));
-            // SAFETY: `share` runs each block once, so these slices are disjoint, and within
+            // SAFETY: `share` runs each group once, so these slices are disjoint, and within
             // buffers (checked above to hold n rows) that outlive the call.
             unsafe {
                 let group = Group {
@@ -250,19 +250,9 @@ impl BatchEnv {
                 )
             }
         };
-        let run = move |block: usize| {
-            for i in block * BLOCK..((block + 1) * BLOCK).min(n.div_ceil(GROUP)) {
-                step_block(i)?;
-            }
-            Ok(())
-        };
-        share(n, n.div_ceil(GROUP * BLOCK), &run)
+        share(n, n.div_ceil(GROUP), &run)
     }
 }
-
-/// Groups a worker takes at a time: contiguous, so that workers seldom write to the same cache
-/// line of the output buffers.
-const BLOCK: usize = 2;
 
 /// A buffer that [`share`]'s workers take disjoint rows of.
 struct Rows<T>(*mut T);
@@ -299,37 +289,82 @@ enum Failure {
 /// The work of one [`share`] call, as its workers see it.
 struct Shared {
     run: &'static (dyn Fn(usize) -> Result<()> + Sync),
-    items: usize,
-    next: AtomicUsize,
+    /// Each worker's range of items, `front << 32 | back`: it takes items from the front of
+    /// its own, and, once that is empty, from the back of the others'.
+    ranges: Vec<AtomicU64>,
     done: AtomicUsize,
     failure: Mutex<Option<Failure>>,
 }
 
 impl Shared {
-    /// Runs items until none is left.
-    fn take(&self) {
-        loop {
-            let i = self.next.fetch_add(1, Ordering::AcqRel);
-            if i >= self.items {
-                return;
-            }
-            let failure = match catch_unwind(AssertUnwindSafe(|| (self.run)(i))) {
-                Ok(Ok(())) => None,
-                Ok(Err(e)) => Some(Failure::Error(e)),
-                Err(payload) => Some(Failure::Panic(payload)),
-            };
-            if let Some(f) = failure {
-                self.failure.lock().expect("failure").get_or_insert(f);
-            }
-            self.done.fetch_add(1, Ordering::Release);
+    fn new(
+        run: &'static (dyn Fn(usize) -> Result<()> + Sync),
+        items: usize,
+        workers: usize,
+    ) -> Self {
+        let bound = |w: usize| (items * w / workers) as u64;
+        Self {
+            run,
+            ranges: (0..workers)
+                .map(|w| AtomicU64::new(bound(w) << 32 | bound(w + 1)))
+                .collect(),
+            done: AtomicUsize::new(0),
+            failure: Mutex::new(None),
         }
+    }
+
+    /// Takes the first (or with `last`, the last) item of worker `w`'s range.
+    fn claim(&self, w: usize, last: bool) -> Option<usize> {
+        let range = &self.ranges[w];
+        let mut current = range.load(Ordering::Acquire);
+        loop {
+            let (front, back) = (current >> 32, current & 0xffff_ffff);
+            if front >= back {
+                return None;
+            }
+            let (next, item) = if last {
+                (front << 32 | (back - 1), back - 1)
+            } else {
+                ((front + 1) << 32 | back, front)
+            };
+            match range.compare_exchange_weak(current, next, Ordering::AcqRel, Ordering::Acquire) {
+                Ok(_) => return Some(item as usize),
+                Err(actual) => current = actual,
+            }
+        }
+    }
+
+    /// Worker `w`: runs its own items from the front, then the others' from the back, until
+    /// none is left. Each environment so stays with one thread from step to step (and in its
+    /// caches) unless the work is uneven.
+    fn take(&self, w: usize) {
+        let workers = self.ranges.len();
+        for k in 0..workers {
+            let owner = (w + k) % workers;
+            while let Some(i) = self.claim(owner, k > 0) {
+                self.run_item(i);
+            }
+        }
+    }
+
+    fn run_item(&self, i: usize) {
+        let failure = match catch_unwind(AssertUnwindSafe(|| (self.run)(i))) {
+            Ok(Ok(())) => None,
+            Ok(Err(e)) => Some(Failure::Error(e)),
+            Err(payload) => Some(Failure::Panic(payload)),
+        };
+        if let Some(f) = failure {
+            self.failure.lock().expect("failure").get_or_insert(f);
+        }
+        self.done.fetch_add(1, Ordering::Release);
     }
 }
 
 /// Runs `run(i)` for every `i < items` of a batch of `n` environments, shared out among the
-/// calling thread and the other threads of the current rayon pool: each takes the next item
-/// until none is left. Below [`PARALLEL_THRESHOLD`] environments, or in a one-thread pool,
-/// the calling thread does all of it.
+/// calling thread and the other threads of the current rayon pool: each has a contiguous range
+/// of the items, takes them from its front and then, once done, helps the others from the back
+/// of theirs. Below [`PARALLEL_THRESHOLD`] environments, or in a one-thread pool, the calling
+/// thread does all of it.
 ///
 /// The caller works too and never sleeps: it waits for the items others took by yielding, and
 /// not at all for a helper that woke too late to take any (that one finds nothing to do). A
@@ -345,18 +380,12 @@ fn share(n: usize, items: usize, run: &(dyn Fn(usize) -> Result<()> + Sync)) -> 
     // after every item is done, so no call outlives the borrow; a helper that starts later
     // finds no item and never calls it.
     let run: &'static (dyn Fn(usize) -> Result<()> + Sync) = unsafe { std::mem::transmute(run) };
-    let shared = Arc::new(Shared {
-        run,
-        items,
-        next: AtomicUsize::new(0),
-        done: AtomicUsize::new(0),
-        failure: Mutex::new(None),
-    });
-    for _ in 0..helpers {
+    let shared = Arc::new(Shared::new(run, items, helpers + 1));
+    for w in 1..=helpers {
         let shared = Arc::clone(&shared);
-        rayon::spawn(move || shared.take());
+        rayon::spawn(move || shared.take(w));
     }
-    shared.take();
+    shared.take(0);
     while shared.done.load(Ordering::Acquire) < items {
         std::thread::yield_now();
     }
