@@ -488,6 +488,41 @@ mod tests {
         }
     }
 
+    /// The output buffers of a batch of `n` environments of observation length `dim`.
+    struct Out {
+        obs: Vec<f32>,
+        last: Vec<f32>,
+        rew: Vec<f64>,
+        term: Vec<bool>,
+        trunc: Vec<bool>,
+    }
+
+    impl Out {
+        fn new(batch: &BatchEnv) -> Self {
+            let (n, dim) = (batch.len(), batch.observation_dim());
+            Self {
+                obs: vec![0.0; n * dim],
+                last: vec![0.0; n * dim],
+                rew: vec![0.0; n],
+                term: vec![false; n],
+                trunc: vec![false; n],
+            }
+        }
+
+        fn step(&mut self, batch: &mut BatchEnv, actions: &[f32]) -> Result<()> {
+            batch.step(
+                actions,
+                StepBuffers {
+                    obs: &mut self.obs,
+                    rewards: &mut self.rew,
+                    terminated: &mut self.term,
+                    truncated: &mut self.trunc,
+                    final_obs: &mut self.last,
+                },
+            )
+        }
+    }
+
     fn run(n: usize, threads: usize) -> Vec<f32> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -499,34 +534,17 @@ mod tests {
     /// Observations and rewards of `n` environments over 120 steps with resets, stepped from
     /// the current thread (a pool's worker, or outside any pool as from Python).
     fn record(n: usize) -> Vec<f32> {
-        {
-            let mut batch = BatchEnv::new(config(), n).unwrap();
-            let dim = batch.observation_dim();
-            let mut obs = vec![0.0; n * dim];
-            let mut last = vec![0.0; n * dim];
-            let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-            batch.reset(Some(9), &mut obs).unwrap();
-            let mut record = obs.clone();
-            for k in 0..120 {
-                let actions: Vec<f32> =
-                    (0..n).map(|i| 0.3 * ((k + i) as f32 * 0.1).sin()).collect();
-                batch
-                    .step(
-                        &actions,
-                        StepBuffers {
-                            obs: &mut obs,
-                            rewards: &mut rew,
-                            terminated: &mut term,
-                            truncated: &mut trunc,
-                            final_obs: &mut last,
-                        },
-                    )
-                    .unwrap();
-                record.extend_from_slice(&obs);
-                record.extend(rew.iter().map(|&r| r as f32));
-            }
-            record
+        let mut batch = BatchEnv::new(config(), n).unwrap();
+        let mut out = Out::new(&batch);
+        batch.reset(Some(9), &mut out.obs).unwrap();
+        let mut record = out.obs.clone();
+        for k in 0..120 {
+            let actions: Vec<f32> = (0..n).map(|i| 0.3 * ((k + i) as f32 * 0.1).sin()).collect();
+            out.step(&mut batch, &actions).unwrap();
+            record.extend_from_slice(&out.obs);
+            record.extend(out.rew.iter().map(|&r| r as f32));
         }
+        record
     }
 
     #[test]
@@ -594,17 +612,15 @@ mod tests {
             let watched = [0, 3, n - 1];
             let mut batch = BatchEnv::new(config(), n).unwrap();
             let dim = batch.observation_dim();
-            let mut obs = vec![0.0; n * dim];
-            let mut last = vec![0.0; n * dim];
-            let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-            batch.reset(Some(100), &mut obs).unwrap();
+            let mut out = Out::new(&batch);
+            batch.reset(Some(100), &mut out.obs).unwrap();
             let mut singles: Vec<(usize, ForceEnv, Vec<f32>)> = watched
                 .iter()
                 .map(|&i| {
                     let mut env = ForceEnv::new(config()).unwrap();
                     let mut sobs = vec![0.0; dim];
                     env.reset(Some(100 + i as u64), &[], &mut sobs).unwrap();
-                    assert_eq!(&obs[i * dim..(i + 1) * dim], &sobs[..]);
+                    assert_eq!(&out.obs[i * dim..(i + 1) * dim], &sobs[..]);
                     (i, env, sobs)
                 })
                 .collect();
@@ -612,18 +628,14 @@ mod tests {
                 let actions: Vec<f32> = (0..n)
                     .map(|i| 0.2 * ((k * (i + 1)) as f32 * 0.05).cos())
                     .collect();
-                batch
-                    .step(
-                        &actions,
-                        StepBuffers {
-                            obs: &mut obs,
-                            rewards: &mut rew,
-                            terminated: &mut term,
-                            truncated: &mut trunc,
-                            final_obs: &mut last,
-                        },
-                    )
-                    .unwrap();
+                out.step(&mut batch, &actions).unwrap();
+                let Out {
+                    obs,
+                    last,
+                    rew,
+                    term,
+                    trunc,
+                } = &out;
                 for (i, single, sobs) in singles.iter_mut() {
                     let i = *i;
                     let r = single.step(actions[i] as f64, sobs).unwrap();
@@ -661,26 +673,12 @@ mod tests {
     #[test]
     fn a_bad_action_is_named_and_moves_nothing() {
         let mut batch = BatchEnv::new(config(), 3).unwrap();
-        let dim = batch.observation_dim();
-        let mut obs = vec![0.0; 3 * dim];
-        batch.reset(Some(1), &mut obs).unwrap();
-        let before = obs.clone();
-        let mut last = vec![0.0; 3 * dim];
-        let (mut rew, mut term, mut trunc) = (vec![0.0; 3], vec![false; 3], vec![false; 3]);
-        let err = batch
-            .step(
-                &[0.0, f32::NAN, 0.0],
-                StepBuffers {
-                    obs: &mut obs,
-                    rewards: &mut rew,
-                    terminated: &mut term,
-                    truncated: &mut trunc,
-                    final_obs: &mut last,
-                },
-            )
-            .unwrap_err();
+        let mut out = Out::new(&batch);
+        batch.reset(Some(1), &mut out.obs).unwrap();
+        let before = out.obs.clone();
+        let err = out.step(&mut batch, &[0.0, f32::NAN, 0.0]).unwrap_err();
         assert!(err.to_string().contains("actions[1]"));
-        assert_eq!(obs, before);
+        assert_eq!(out.obs, before);
         assert_eq!(batch.env(0).steps(), 0);
     }
 }
