@@ -235,7 +235,13 @@ impl Law {
             tangent_stiffness: if taut { e.far_slope * node_gain } else { 0.0 },
             last_a: a,
             node_gain: if taut { node_gain } else { 0.0 },
-            gain_slope: if renew { e.far_slope } else { n.gain_slope },
+            gain_slope: if renew {
+                e.far_slope
+            } else if taut {
+                n.gain_slope
+            } else {
+                f64::NAN
+            },
             changed_branch: e.branch != n.branch,
             branch: e.branch,
         }
@@ -437,6 +443,38 @@ mod tests {
             assert_relative_eq!(c.tension_distal, k * a, max_relative = 1e-9);
             assert_relative_eq!(c.tension_motor, c.tension_distal, max_relative = 1e-9);
         }
+    }
+
+    #[test]
+    fn tautening_again_restores_the_tangent_stiffness() {
+        // Pull, let the motor side go slack, pull again: once taut, the implicit motor update
+        // must see the cable's stiffness again, also on the piece of the law it left.
+        let mut c = cable();
+        let mut taut_tangents = Vec::new();
+        // A random walk of the motor end around the slack point.
+        let mut state = 12345u64;
+        let mut a = 0.0;
+        let path: Vec<f64> = (0..200_000)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                a += ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-5;
+                a = a.clamp(-1e-3, 3e-3);
+                a
+            })
+            .collect();
+        for a in path {
+            c.solve(a, 0.56);
+            if c.tension_motor > 0.0 {
+                taut_tangents.push(c.tangent_stiffness);
+            }
+        }
+        assert!(taut_tangents.len() > 100);
+        assert!(
+            taut_tangents.iter().all(|&k| k > 0.0),
+            "a taut cable with zero tangent stiffness"
+        );
     }
 
     #[test]
