@@ -218,7 +218,7 @@ impl Law {
         let e = &t.e;
         let taut = e.taut_motor;
         // The node gain is recomputed when the far-side slope changes; a slack motor side
-        // zeroes it but keeps the slope it was computed for.
+        // zeroes it and forgets the slope (NaN), so that it is recomputed once taut again.
         let renew = taut && e.far_slope != n.gain_slope;
         let node_gain = if renew {
             self.k1 / (self.k1 + e.far_slope)
