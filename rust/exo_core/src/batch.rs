@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
-use crate::error::{Error, Result};
+use crate::error::{check_range, Error, Result};
 use crate::plant::{Plant, LANES};
 
 /// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
@@ -46,15 +46,7 @@ pub struct BatchEnv {
 
 /// A batch holds between one and ten million environments.
 fn check_count(n: usize) -> Result<()> {
-    if n == 0 || n > 10_000_000 {
-        return Err(Error::OutOfRange {
-            name: "num_envs".into(),
-            value: n as f64,
-            min: 1.0,
-            max: 1e7,
-        });
-    }
-    Ok(())
+    check_range("num_envs", n as f64, 1.0, 1e7).map(|_| ())
 }
 
 impl BatchEnv {

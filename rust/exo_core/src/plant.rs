@@ -201,33 +201,18 @@ impl Plant {
         run_lanes::<1>(&mut [Some(self)], &[u], steps);
     }
 
-    /// Advances up to [`LANES`] plants by `steps` physics steps each, plant `i` under command
-    /// `commands[i]`, in lockstep: the same arithmetic as [`Plant::run`] on each (so the same
-    /// result to the bit), laid out as a structure of arrays that the processor steps several
-    /// plants at a time, in vector registers where it has them.
-    ///
-    /// # Panics
-    /// When `plants` is empty or longer than [`LANES`], or `commands` is shorter.
-    pub fn run_lockstep(plants: &mut [&mut Plant], commands: &[f64], steps: u32) {
-        let n = plants.len();
-        assert!((1..=LANES).contains(&n) && commands.len() >= n);
-        let mut slots: [Option<&mut Plant>; LANES] = Default::default();
-        let mut held = [0.0; LANES];
-        for (i, p) in plants.iter_mut().enumerate() {
-            slots[i] = Some(&mut **p);
-            held[i] = commands[i];
-        }
-        Self::run_slots(&mut slots, &held, steps);
-    }
-
-    /// As [`Plant::run_lockstep`] for the plants in the leading `Some` slots.
+    /// Advances the plants in the leading `Some` slots (at least one) by `steps` physics steps
+    /// each, plant `i` under command `commands[i]`, in lockstep: the same arithmetic as
+    /// [`Plant::run`] on each (so the same result to the bit), laid out as a structure of
+    /// arrays that the processor steps several plants at a time, in vector registers where it
+    /// has them.
     pub(crate) fn run_slots(
         plants: &mut [Option<&mut Plant>; LANES],
         commands: &[f64; LANES],
         steps: u32,
     ) {
         // The narrowest kernel that holds the plants, so that few lanes are padding (a plant
-        // alone, as in the last of a group's pre-tensioning periods, takes the one-lane kernel).
+        // alone takes the one-lane kernel).
         let n = plants.iter().take_while(|p| p.is_some()).count();
         if n == 1 {
             let (p, _) = plants.split_first_chunk_mut::<1>().expect("32 slots");
@@ -250,7 +235,7 @@ impl Plant {
     }
 }
 
-/// Plants that [`Plant::run_lockstep`] steps together. The dependency chain of a physics step
+/// Plants that `Plant::run_slots` steps together. The dependency chain of a physics step
 /// is long (the servo's implicit update feeds the cable's solve, which feeds the next step),
 /// so several vectors of lanes in flight at once keep the processor busy: with AVX-512, 16
 /// lanes measured ≈ 10 % faster per environment than 8 (N = 1024, one thread), and 32 another
@@ -417,7 +402,8 @@ impl<const L: usize> Lanes<L> {
     #[inline(always)]
     fn step(&mut self, u: &[f64; L], distal: &mut [f64; L]) {
         let mut slow = [false; L];
-        let mut positions = [0.0; L];
+        // Each lane's motor-end position less the slack, and its travel in the step.
+        let mut moves = [(0.0, 0.0); L];
         // Branch-free over the lanes (so that it vectorises): every lane takes the predicted
         // root; a lane where the prediction is not the root keeps its cable state and is solved
         // afterwards on its own.
@@ -440,20 +426,17 @@ impl<const L: usize> Lanes<L> {
                 .set(i, &if done { work } else { self.work.get(i) });
             distal[i] = after.tension_distal;
             slow[i] = !done;
-            positions[i] = x_before;
+            moves[i] = (a, x - x_before);
         }
         if slow.iter().any(|&s| s) {
             for i in 0..L {
                 if slow[i] {
-                    let c = self.constants.get(i);
                     let law = self.law.get(i);
                     let before = self.node.get(i);
-                    let x_before = positions[i];
-                    let x = c.lever * self.servo.angle[i];
-                    let a = x - self.slack[i];
+                    let (a, dx) = moves[i];
                     let trial = law.refine(&before, a, law.predict(&before, a));
                     let after = law.settle(&before, a, &trial);
-                    let work = self.work.get(i).add(&before, &after, x - x_before, law.k1);
+                    let work = self.work.get(i).add(&before, &after, dx, law.k1);
                     self.node.set(i, &after);
                     self.work.set(i, &work);
                     distal[i] = after.tension_distal;
