@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from exo_env import _core
+from exo_env.options import reset_params
 from exo_env.references import load_reference
 
 _DEFAULTS = _core.defaults()
@@ -172,14 +173,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         check_seed(seed)
         super().reset(seed=seed)
-        params = None
-        if options is not None:
-            if not isinstance(options, Mapping):
-                raise ValueError(f"options must be a dict, got {type(options).__name__}")
-            extra = set(options) - {"params"}
-            if extra:
-                raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
-            params = options.get("params")
+        params = reset_params(options)
         if seed is not None:
             core_seed: int | None = int(seed)
         elif not self._seeded:

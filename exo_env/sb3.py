@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from exo_env.options import reset_params
 from exo_env.vector import ENV_CLASSES, RustBatch
 
 #: Attributes that are the same for every environment of the batch.
@@ -79,24 +80,13 @@ class RustVecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
-        params = None
-        for options in self._options:
-            if options:
-                extra = set(options) - {"params"}
-                if extra:
-                    raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
-        if any(self._options):
-            if any(o != self._options[0] for o in self._options):
-                for i in range(self.num_envs):
-                    seed = None if seeds is None else seeds[i]
-                    self._batch.core.reset_one(
-                        i, self._batch.obs[i], seed=seed, params=self._options[i].get("params")
-                    )
-                self._reset_seeds()
-                self._reset_options()
-                return self._batch.obs.copy()
-            params = self._options[0].get("params")
-        self._batch.reset(seeds, params)
+        params = [reset_params(options) for options in self._options]
+        if any(p != params[0] for p in params):
+            for i in range(self.num_envs):
+                seed = None if seeds is None else seeds[i]
+                self._batch.core.reset_one(i, self._batch.obs[i], seed=seed, params=params[i])
+        else:
+            self._batch.reset(seeds, params[0])
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -129,16 +119,9 @@ class RustVecEnv(VecEnv):
     def close(self) -> None:
         pass
 
-    def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, (int, np.integer)):
-            return [int(indices)]
-        return [int(i) for i in indices]  # type: ignore[union-attr]
-
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         out = []
-        for i in self._indices(indices):
+        for i in self._get_indices(indices):
             if attr_name in self._user_attrs[i]:
                 out.append(self._user_attrs[i][attr_name])
             elif attr_name == "params":
@@ -159,7 +142,7 @@ class RustVecEnv(VecEnv):
                 f"{attr_name!r} is fixed by the batch's configuration; pass parameters through "
                 "reset options ({'params': ...}) or the constructor's keywords"
             )
-        for i in self._indices(indices):
+        for i in self._get_indices(indices):
             self._user_attrs[i][attr_name] = value
 
     def env_method(
@@ -177,19 +160,17 @@ class RustVecEnv(VecEnv):
         if method_args:
             raise ValueError("reset takes keyword arguments only (seed, options)")
         seed = method_kwargs.get("seed")
-        options = method_kwargs.get("options") or {}
+        params = reset_params(method_kwargs.get("options"))
         results = []
-        for i in self._indices(indices):
-            self._batch.core.reset_one(
-                i, self._batch.obs[i], seed=seed, params=options.get("params")
-            )
+        for i in self._get_indices(indices):
+            self._batch.core.reset_one(i, self._batch.obs[i], seed=seed, params=params)
             results.append((self._batch.obs[i].copy(), {"params": self._batch.params(i)}))
         return results
 
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
     ) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]

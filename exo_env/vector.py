@@ -22,6 +22,7 @@ from gymnasium.vector.utils import batch_space
 
 from exo_env import _core
 from exo_env.envs import BowdenForceEnv, BowdenForceResidualEnv, check_seed
+from exo_env.options import reset_params
 
 #: Per-environment quantities reported in the Gymnasium vector env's ``infos``.
 INFO_KEYS = _core.BatchCore.INFO_FIELDS
@@ -186,12 +187,7 @@ class BowdenForceVectorEnv(VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=None)
-        params = None
-        if options is not None:
-            extra = set(options) - {"params"}
-            if extra:
-                raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: 'params'")
-            params = options.get("params")
+        params = reset_params(options)
         self._batch.reset(_seeds(seed, self.num_envs), params)
         return self._batch.obs.copy(), self._infos()
 
