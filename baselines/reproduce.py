@@ -8,10 +8,12 @@ claim of the paper, with the simulation's figure and whether it shows the same e
     python -m baselines.reproduce [--out docs]          (also: make reproduce)
 
 Everything runs through the Rust core (controllers included); this module only measures and
-plots. Metrics, each computed on gait cycles 2 and 3 (cycle 1 starts from the pre-tension):
+plots, with the metrics of the evaluation layer (:mod:`exo_bench.metrics`). Metrics, each
+computed on gait cycles 2 and 3 (cycle 1 starts from the pre-tension):
 
-- phase lag: the shift τ in [-50, 300] ms maximising the cross-correlation of the
-  mean-removed command and response over the window 0–0.4 s of the cycle (the paper's window);
+- phase lag: :func:`exo_bench.metrics.window_lag`, the shift τ in [-50, 300] ms maximising the
+  cross-correlation of the mean-removed command and response over the window 0–0.4 s of the
+  cycle (the paper's window);
 - peak response: the largest force in each peak's window (broad 0–0.4 s, first fast peak
   0.8–0.95 s, second fast peak 0.95–1.1 s), next to the command's;
 - overshoot: the largest excess of force over command in 1.05–1.25 s of the cycle (the paper's
@@ -29,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from exo_bench.metrics import rmse, window_lag
 from exo_env import BowdenForceEnv, identify_velocity_loop
 
 PERIOD = 1.15
@@ -46,24 +49,6 @@ FRICTION_KP = 0.2
 # ---------------------------------------------------------------- metrics
 
 
-def phase_lag(t: np.ndarray, command: np.ndarray, response: np.ndarray, window) -> float:
-    """Shift (s) of ``response`` behind ``command`` that maximises their cross-correlation
-    over ``window``."""
-    dt = float(t[1] - t[0])
-    inside = np.flatnonzero((t >= window[0]) & (t < window[1]))
-    c = command[inside] - command[inside].mean()
-    best, best_lag = -np.inf, 0.0
-    for shift in range(int(-0.05 / dt), int(0.3 / dt) + 1):
-        idx = inside + shift
-        if idx[0] < 0 or idx[-1] >= len(response):
-            continue
-        r = response[idx] - response[idx].mean()
-        score = float(np.dot(c, r))
-        if score > best:
-            best, best_lag = score, shift * dt
-    return best_lag
-
-
 def _cycle_windows(window, cycles=CYCLES):
     return [(k * PERIOD + window[0], k * PERIOD + window[1]) for k in cycles]
 
@@ -71,7 +56,7 @@ def _cycle_windows(window, cycles=CYCLES):
 def knee_metrics(trace: dict[str, np.ndarray]) -> dict[str, float]:
     """Lag, peak responses and overshoot of a knee-profile trace, averaged over cycles 2–3."""
     t, f, ref = trace["time"], trace["force"], trace["force_ref"]
-    lag = np.mean([phase_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW)])
+    lag = np.mean([window_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW)])
     out = {"lag": float(lag)}
     for name, window in PEAK_WINDOWS.items():
         resp, cmd = [], []
@@ -86,7 +71,7 @@ def knee_metrics(trace: dict[str, np.ndarray]) -> dict[str, float]:
         inside = (t >= a) & (t < b)
         over.append(max(0.0, float((f[inside] - ref[inside]).max())))
     out["overshoot"] = float(np.mean(over))
-    out["rmse"] = float(np.sqrt(np.mean((f - ref) ** 2)))
+    out["rmse"] = rmse(ref, f)
     return out
 
 
@@ -153,7 +138,7 @@ def run_all() -> Runs:
         tr = traces[name]
         sweep[name] = identify_velocity_loop(tr["time"], tr["command"], tr["speed_measured"])
         t = tr["time"]
-        sweep[name]["lag_3_7hz"] = phase_lag(t, tr["command"], tr["speed"], (3.0, 6.0))
+        sweep[name]["lag_3_7hz"] = window_lag(t, tr["command"], tr["speed"], (3.0, 6.0))
     return Runs(traces, metrics, sweep)
 
 

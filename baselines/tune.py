@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines import preset_settings
+from exo_bench import metrics
 from exo_env import BowdenForceEnv, _core, param_specs
 
 B_HAT = 198.1
@@ -96,8 +97,7 @@ def rmse(preset: str, settings: dict[str, float], env: BowdenForceEnv) -> float:
             return float("inf")
         if trace["terminated"]:
             return float("inf")
-        error = np.asarray(trace["force"]) - np.asarray(trace["force_ref"])
-        values.append(float(np.sqrt(np.mean(error**2))))
+        values.append(metrics.rmse(trace["force_ref"], trace["force"]))
     return float(np.mean(values))
 
 

@@ -1,6 +1,11 @@
-"""Force-tracking metrics, defined once (docs/benchmark.md lists them with these definitions).
+"""Force-tracking metrics and their intervals, defined once (docs/benchmark.md lists the
+benchmark's metrics with these definitions; ``baselines.reproduce`` and ``baselines.tune`` use
+them too).
 
-Every function takes one episode's signals sampled every ``dt`` seconds: the reference
+This module needs numpy only: scipy (for the lag, the peaks and the t quantile) is imported where
+it is used.
+
+Every episode metric takes one episode's signals sampled every ``dt`` seconds: the reference
 ``ref`` and the true distal force ``force`` (N), the applied servo command ``command``
 (rad/s at the output shaft).
 """
@@ -11,14 +16,15 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import signal, stats
 
 #: Window either side of a reference peak in which the response peak is looked for (s).
 PEAK_WINDOW = 0.1
 #: A reference peak counts when its prominence is at least this share of the reference's range.
 PEAK_PROMINENCE = 0.2
-#: Largest lag the cross-correlation searches (s).
+#: Largest lag the cross-correlation of :func:`phase_lag` searches (s).
 MAX_LAG = 0.2
+#: Shifts :func:`window_lag` searches (s): the paper's range.
+WINDOW_LAGS = (-0.05, 0.3)
 
 
 def rmse(ref: np.ndarray, force: np.ndarray) -> float:
@@ -39,12 +45,15 @@ def max_abs_error(ref: np.ndarray, force: np.ndarray) -> float:
 
 
 def phase_lag(ref: np.ndarray, force: np.ndarray, dt: float, max_lag: float = MAX_LAG) -> float:
-    """Delay of the force behind the reference (s) by cross-correlation.
+    """Delay of the force behind the reference over a whole episode (s), by cross-correlation.
 
     The lag maximising the correlation coefficient between the force and the reference shifted
     by it (over the overlap of the two), searched over ``[-max_lag, max_lag]`` and refined
     between samples by a parabola through the peak and its neighbours. Positive: the force lags.
+    The benchmark's ``lag_ms``; :func:`window_lag` is the paper's lag over a fixed window.
     """
+    from scipy import signal
+
     r = np.asarray(ref, np.float64)
     f = np.asarray(force, np.float64)
     n = len(r)
@@ -78,8 +87,42 @@ def phase_lag(ref: np.ndarray, force: np.ndarray, dt: float, max_lag: float = MA
     return float((lags[i] + shift) * dt)
 
 
+def window_lag(
+    time: np.ndarray,
+    ref: np.ndarray,
+    force: np.ndarray,
+    window: tuple[float, float],
+    lags: tuple[float, float] = WINDOW_LAGS,
+) -> float:
+    """Delay of the force behind the reference over a fixed window (s): the paper's lag.
+
+    The whole-sample shift τ in ``lags`` that maximises Σ (F_ref(t) − mean)·(F(t + τ) − mean)
+    over the samples with ``window[0] <= time < window[1]``: the window stays on the
+    reference, the response is shifted (shifts that leave the episode are skipped), and the
+    score is the unnormalised covariance. Where :func:`phase_lag` (normalised, whole overlap,
+    refined between samples) answers "how late is this episode's force", this one measures a
+    chosen part of a gait cycle, as the paper does (docs/reproduction.md); each committed figure
+    keeps the definition it was made with.
+    """
+    dt = float(time[1] - time[0])
+    inside = np.flatnonzero((time >= window[0]) & (time < window[1]))
+    c = ref[inside] - ref[inside].mean()
+    best, best_lag = -np.inf, 0.0
+    for shift in range(int(lags[0] / dt), int(lags[1] / dt) + 1):
+        idx = inside + shift
+        if idx[0] < 0 or idx[-1] >= len(force):
+            continue
+        r = force[idx] - force[idx].mean()
+        score = float(np.dot(c, r))
+        if score > best:
+            best, best_lag = score, shift * dt
+    return best_lag
+
+
 def reference_peaks(ref: np.ndarray) -> np.ndarray:
     """Sample indices of the reference's peaks (prominence ≥ 20 % of its range)."""
+    from scipy import signal
+
     r = np.asarray(ref, np.float64)
     span = float(np.ptp(r))
     if span <= 0.0:
@@ -165,9 +208,13 @@ def episode_metrics(
 
 
 def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """Mean and the half-width of its ``level`` confidence interval (Student's t).
+    """Mean and the half-width of its ``level`` confidence interval, by Student's t.
 
-    NaN entries are ignored; one value has a half-width of NaN (no interval from one sample).
+    NaN entries are dropped first (a metric undefined for an episode, such as the peak ratio of
+    a reference without peaks, is no sample). Of the ``n`` values left, the half-width is
+    ``t((1 + level) / 2, n − 1) · s / √n`` with ``s`` the sample standard deviation (n − 1 in
+    its denominator). One value gives ``(value, NaN)``: no interval from one sample, never a
+    zero width; no value gives ``(NaN, NaN)``.
     """
     x = np.asarray(values, np.float64)
     x = x[~np.isnan(x)]
@@ -176,5 +223,17 @@ def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[
     mean = float(np.mean(x))
     if len(x) == 1:
         return mean, math.nan
+    from scipy import stats
+
     sem = float(np.std(x, ddof=1)) / math.sqrt(len(x))
     return mean, float(stats.t.ppf(0.5 + level / 2.0, len(x) - 1)) * sem
+
+
+def format_ci(mean: float, half: float, digits: int = 2) -> str:
+    """``mean ± half`` to ``digits`` decimals; the mean alone without an interval (NaN
+    half-width), ``–`` without a mean."""
+    if math.isnan(mean):
+        return "–"
+    if math.isnan(half):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} ± {half:.{digits}f}"

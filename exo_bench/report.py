@@ -14,7 +14,7 @@ import numpy as np
 
 from exo_bench.grid import in_training_range
 from exo_bench.harness import Trace
-from exo_bench.metrics import mean_ci
+from exo_bench.metrics import format_ci, mean_ci
 
 #: Column order of the tidy CSV (peak columns follow, as many as the references have).
 COLUMNS = [
@@ -57,14 +57,6 @@ def _cell(v: Any) -> Any:
     if isinstance(v, float):
         return "" if math.isnan(v) else repr(v)
     return v
-
-
-def _fmt(mean: float, ci: float, digits: int = 2) -> str:
-    if math.isnan(mean):
-        return "–"
-    if math.isnan(ci):
-        return f"{mean:.{digits}f}"
-    return f"{mean:.{digits}f} ± {ci:.{digits}f}"
 
 
 def _grid_key(r: dict[str, Any]) -> tuple:
@@ -183,9 +175,10 @@ def markdown_summary(res: Results) -> str:
             e.get(k, 0) for k in ("heldout_episodes", "grid_id_episodes", "grid_ood_episodes")
         )
         lines.append(
-            f"| {e['policy']} | {e['kind']} | {_fmt(*held)} | {_fmt(*worst, 1)} | {d_held} | "
-            f"{_fmt(*e.get('grid_id_rmse', (math.nan, math.nan)))} | "
-            f"{_fmt(*e.get('grid_ood_rmse', (math.nan, math.nan)))} | {d_grid} | "
+            f"| {e['policy']} | {e['kind']} | {format_ci(*held)} | {format_ci(*worst, 1)} | "
+            f"{d_held} | "
+            f"{format_ci(*e.get('grid_id_rmse', (math.nan, math.nan)))} | "
+            f"{format_ci(*e.get('grid_ood_rmse', (math.nan, math.nan)))} | {d_grid} | "
             f"{terms} / {episodes} |"
         )
     return "\n".join(lines)
@@ -214,7 +207,7 @@ def markdown_friction_tables(res: Results, reference: str = "knee") -> str:
             )
             mark = " †" if rows and rows[0]["ood"] else ""
             cells = [
-                _fmt(*res.cell(p, reference=reference, spring_stiffness=k, mu_theta=mu))
+                format_ci(*res.cell(p, reference=reference, spring_stiffness=k, mu_theta=mu))
                 for p in res.policies
             ]
             out.append(f"| {mu:g}{mark} | " + " | ".join(cells) + " |")
@@ -227,7 +220,7 @@ def markdown_reference_table(res: Results) -> str:
         "|---" * (len(res.policies) + 1) + "|",
     ]
     for ref in res.values("reference", group="grid"):
-        cells = [_fmt(*res.cell(p, reference=ref, ood=False)) for p in res.policies]
+        cells = [format_ci(*res.cell(p, reference=ref, ood=False)) for p in res.policies]
         lines.append(f"| {ref} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -254,7 +247,7 @@ def markdown_detail_table(res: Results, reference: str = "knee") -> str:
     for p in res.policies:
         if not res.select(p, group="grid", **where):
             continue
-        cells = [_fmt(*res.cell(p, metric=m, **where), d) for m, _, d in metrics]
+        cells = [format_ci(*res.cell(p, metric=m, **where), d) for m, _, d in metrics]
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

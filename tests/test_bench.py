@@ -78,8 +78,12 @@ def test_command_effort_and_confidence_interval():
     # t(0.975, 3) = 3.1824; s = 1.2910; n = 4.
     assert mean == 2.5
     assert half == pytest.approx(3.18245 * 1.290994 / 2.0, rel=1e-4)
-    assert math.isnan(m.mean_ci([1.0])[1])
+    assert m.mean_ci([1.0])[0] == 1.0 and math.isnan(m.mean_ci([1.0])[1])
+    assert m.mean_ci([1.0, math.nan, 3.0]) == m.mean_ci([1.0, 3.0])
     assert m.mean_ci([1.0, math.nan, 3.0])[0] == 2.0
+    assert all(math.isnan(v) for v in m.mean_ci([math.nan]))
+    assert m.format_ci(2.5, 1.234) == "2.50 ± 1.23" and m.format_ci(2.5, math.nan) == "2.50"
+    assert m.format_ci(math.nan, math.nan) == "–"
 
 
 TINY = {"mu_theta": [0.56, 1.2], "spring_stiffness": [1e4], "references": ["knee"], "seeds": 2}

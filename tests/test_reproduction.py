@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from baselines import reproduce
+from exo_bench.metrics import window_lag
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
@@ -26,11 +27,11 @@ def test_committed_report_matches_a_rerun():
         assert (DOCS / file).is_file(), file
 
 
-def test_phase_lag_of_a_delayed_sine():
+def test_window_lag_of_a_delayed_sine():
     t = np.arange(0.0, 1.0, 1e-3)
     command = np.sin(2 * np.pi * 2.5 * t)
     response = np.sin(2 * np.pi * 2.5 * (t - 0.03))
-    assert reproduce.phase_lag(t, command, response, (0.2, 0.6)) == pytest.approx(0.03, abs=1e-9)
+    assert window_lag(t, command, response, (0.2, 0.6)) == pytest.approx(0.03, abs=1e-9)
 
 
 def test_friction_loss_at_the_peak():
