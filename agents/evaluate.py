@@ -1,97 +1,71 @@
-"""Evaluates a saved SB3 model (or a classical preset) on held-out or nominal conditions.
+"""Evaluates a saved SB3 model (or a classical preset) on the held-out test set or the nominal rig.
 
     python -m agents.evaluate runs/ppo_BowdenForceResidual-v0_s0/model.zip --episodes 32
     python -m agents.evaluate baseline:dob_ffpd --env exo_env/BowdenForce-v0 --episodes 32
 
-Every condition is one episode of a batched environment seeded from 2·10⁹ (never used in
-training nor in the training's model selection), so two policies evaluated with the same
-``--episodes`` see the same parameters and the same sensor noise (a paired comparison).
-Reports force RMSE, max |error| and safety terminations, mean with a 95 % confidence interval
-over episodes.
+Episode ``i`` of the test set is a randomised knee-gait episode seeded from 2·10⁹ + i (never
+used in training nor in the training's model selection; ``exo-bench``'s held-out set is the
+same), so two policies evaluated with the same ``--episodes`` see the same parameters and the
+same sensor noise (a paired comparison); ``--conditions nominal`` runs the nominal rig with the
+same noise seeds. The episodes run in the evaluation layer's batched loop
+(:func:`exo_bench.harness.run_policy`); the report gives force RMSE, max |error| and safety
+terminations, mean with a 95 % Student-t interval over episodes
+(:func:`exo_bench.metrics.mean_ci`: none from a single episode).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from agents.models import ModelError, load_model
+from exo_bench.harness import (
+    BenchError,
+    Policy,
+    baseline_policy,
+    heldout_conditions,
+    run_policy,
+)
+from exo_bench.metrics import format_ci, mean_ci, nan_to_none
 
-from agents.train import TEST_SEED
+#: The environment of a classical preset unless ``--env`` names another.
+BASELINE_ENV = "exo_env/BowdenForce-v0"
 
 
-def load_policy(spec: str, env_id: str | None) -> tuple[Any, str, dict[str, Any]]:
-    """(policy with ``predict``, env id, env kwargs) for ``baseline:NAME`` or a model path."""
-    if spec.startswith("baseline:"):
-        from baselines import make_policy
-
-        env_id = env_id or "exo_env/BowdenForce-v0"
-        return make_policy(spec.split(":", 1)[1]), env_id, {"randomize": True}
-    from exo_bench.policies import BenchError
-    from exo_bench.policies import load_policy as load_bench_policy
-
+def load_policy(spec: str, env_id: str | None = None) -> Policy:
+    """The policy of ``baseline:NAME`` or of a model path (checked against ``env_id`` if
+    given); ``SystemExit`` with the reason for an unknown preset or a bad model file."""
     try:
-        policy = load_bench_policy(f"sb3:{spec}")
-    except BenchError as err:
+        if spec.startswith("baseline:"):
+            return baseline_policy(spec.split(":", 1)[1], env_id or BASELINE_ENV)
+        model = load_model(Path(spec))
+    except (BenchError, ModelError) as err:
         raise SystemExit(f"error: {err}") from None
-    if env_id is not None and env_id != policy.env_id:
-        raise SystemExit(f"error: the model was trained on {policy.env_id!r}, not on {env_id!r}")
-    return policy.predictor, policy.env_id, dict(policy.env_kwargs)
+    if env_id is not None and env_id != model.env_id:
+        raise SystemExit(f"error: the model was trained on {model.env_id!r}, not on {env_id!r}")
+    return Policy.from_model(model, spec)
 
 
-def evaluate(
-    policy: Any, env_id: str, env_kwargs: dict[str, Any], episodes: int, nominal: bool
-) -> dict[str, Any]:
-    from exo_env.vector import BowdenForceVectorEnv
+def summary(values: list[float]) -> dict[str, float]:
+    """``{"mean", "ci95"}`` of ``values`` (:func:`exo_bench.metrics.mean_ci`)."""
+    mean, half = mean_ci(values)
+    return {"mean": mean, "ci95": half}
 
-    kwargs = dict(env_kwargs)
-    if nominal:
-        kwargs["randomize"] = False
-    venv = BowdenForceVectorEnv(num_envs=episodes, env_id=env_id, **kwargs)
-    obs, infos = venv.reset(seed=TEST_SEED)
-    sq = np.zeros(episodes)
-    worst = np.zeros(episodes)
-    count = np.zeros(episodes)
-    done = np.zeros(episodes, dtype=bool)
-    terminated_any = np.zeros(episodes, dtype=bool)
-    starts = np.ones(episodes, dtype=bool)
-    while not done.all():
-        actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
-        starts = np.zeros(episodes, dtype=bool)
-        obs, _, terminated, truncated, infos = venv.step(
-            np.asarray(actions, dtype=np.float32).reshape(episodes, 1)
-        )
-        ended = terminated | truncated
-        source = np.where(
-            ended, infos["final_info"]["force"] if ended.any() else 0.0, infos["force"]
-        )
-        ref = np.where(
-            ended, infos["final_info"]["force_ref"] if ended.any() else 0.0, infos["force_ref"]
-        )
-        live = ~done
-        err = np.abs(source - ref)
-        sq[live] += err[live] ** 2
-        worst[live] = np.maximum(worst[live], err[live])
-        count[live] += 1
-        terminated_any |= live & terminated
-        done |= ended
-    rmse = np.sqrt(sq / np.maximum(count, 1))
+
+def evaluate(policy: Policy, episodes: int, nominal: bool = False) -> dict[str, Any]:
+    """``policy`` on the first ``episodes`` episodes of the test set (the nominal rig with
+    ``nominal``): RMSE and max |error| summaries, safety terminations, per-episode RMSE."""
+    rows = run_policy(policy, heldout_conditions(episodes, nominal)).rows
+    rmse = [r["rmse"] for r in rows]
     return {
         "episodes": episodes,
-        "rmse": _summary(rmse),
-        "max_error": _summary(worst),
-        "safety_terminations": int(terminated_any.sum()),
-        "per_episode_rmse": rmse.tolist(),
+        "rmse": summary(rmse),
+        "max_error": summary([r["max_error"] for r in rows]),
+        "safety_terminations": sum(r["terminated"] for r in rows),
+        "per_episode_rmse": rmse,
     }
-
-
-def _summary(x: np.ndarray) -> dict[str, float]:
-    mean = float(np.mean(x))
-    half = 1.96 * float(np.std(x, ddof=1)) / math.sqrt(len(x)) if len(x) > 1 else 0.0
-    return {"mean": mean, "ci95": half}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -104,17 +78,19 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
-    policy, env_id, env_kwargs = load_policy(args.model, args.env)
-    result = evaluate(policy, env_id, env_kwargs, args.episodes, args.conditions == "nominal")
-    result.update({"model": args.model, "env_id": env_id, "conditions": args.conditions})
+    policy = load_policy(args.model, args.env)
+    result = evaluate(policy, args.episodes, args.conditions == "nominal")
+    result.update({"model": args.model, "env_id": policy.env_id, "conditions": args.conditions})
     r = result
     print(
-        f"{args.model} on {env_id} ({args.conditions}, {r['episodes']} episodes): "
-        f"RMSE {r['rmse']['mean']:.3f} ± {r['rmse']['ci95']:.3f} N, "
+        f"{args.model} on {policy.env_id} ({args.conditions}, {r['episodes']} episodes): "
+        f"RMSE {format_ci(r['rmse']['mean'], r['rmse']['ci95'], 3)} N, "
         f"max |error| {r['max_error']['mean']:.2f} N, "
         f"safety terminations {r['safety_terminations']}"
     )
     if args.json:
+        for key in ("rmse", "max_error"):
+            result[key] = {k: nan_to_none(v) for k, v in result[key].items()}
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
 
 

@@ -3,37 +3,37 @@
     python -m agents.package --name residual_ppo runs/ppo_BowdenForceResidual-v0_s0 \\
         runs/ppo_BowdenForceResidual-v0_s1 runs/ppo_BowdenForceResidual-v0_s2
     python -m agents.package --name pure_ppo runs/ppo_BowdenForce-v0_s0
+    python -m agents.package --name residual_ppo --refresh
 
 Every run's final model is evaluated on the held-out test conditions (seeds from 2·10⁹,
 never seen in training or model selection) beside DOB+FFPD on the same conditions; the run
 with the best final validation score (the evaluation callback's, not the test set's) is copied
-to ``agents/pretrained/<name>/`` with its config, a training-curve PNG and a model card.
+to ``agents/pretrained/<name>/`` with its config, a training-curve PNG and a model card
+(``README.md``, rendered from ``results.json``). ``--refresh`` evaluates a shipped agent and
+DOB+FFPD again and rewrites their figures in its card; the other seeds' figures stay as they
+were (their runs are not shipped). Intervals are the evaluation layer's 95 % Student-t
+intervals (:func:`exo_bench.metrics.mean_ci`).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import yaml
 
+from agents.config import TrainConfig
 from agents.evaluate import evaluate, load_policy
+from agents.models import CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, PRETRAINED
+from exo_bench.harness import PRESET_LABELS, baseline_policy
+from exo_bench.metrics import format_ci, mean_ci
 
-PRETRAINED = Path(__file__).resolve().parent / "pretrained"
-
-
-def _mean_ci(values: list[float]) -> tuple[float, float]:
-    x = np.asarray(values)
-    if len(x) < 2:
-        return float(x.mean()), float("nan")
-    from scipy import stats
-
-    half = float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return float(x.mean()), half
+#: The classical controller every agent is compared with.
+REFERENCE = "dob_ffpd"
 
 
 def curve(run: Path, path: Path, label: str) -> None:
@@ -52,70 +52,105 @@ def curve(run: Path, path: Path, label: str) -> None:
     plt.close(fig)
 
 
+def evaluate_reference(config: TrainConfig, episodes: int) -> dict[str, Any]:
+    """DOB+FFPD on the test set, in the agent's environment keywords but for the residual's."""
+    kwargs = {k: v for k, v in config.env_kwargs.items() if k != "residual_scale"}
+    policy = dataclasses.replace(baseline_policy(REFERENCE), env_kwargs=kwargs)
+    return evaluate(policy, episodes)
+
+
+def seed_entry(config: TrainConfig, test: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
+    """A seed's row of ``results.json``: its test figures and the paired difference to the
+    reference on the same episodes."""
+    difference = np.array(test["per_episode_rmse"]) - np.array(base["per_episode_rmse"])
+    return {
+        "seed": config.seed,
+        "rmse": test["rmse"],
+        "max_error": test["max_error"],
+        "safety_terminations": test["safety_terminations"],
+        "wall_time_s": config.wall_time_s,
+        "timesteps": config.timesteps,
+        "paired_rmse_difference_to_dob_ffpd": float(np.mean(difference)),
+    }
+
+
+def over_seeds(summary: dict[str, Any]) -> None:
+    """Sets the summary's mean over seeds, its interval and the change to the reference."""
+    mean, ci = mean_ci([s["rmse"]["mean"] for s in summary["seeds"]])
+    summary["rmse_mean_over_seeds"] = mean
+    summary["rmse_ci95_over_seeds"] = ci
+    summary["relative_change_to_dob_ffpd"] = mean / summary["dob_ffpd"]["rmse"]["mean"] - 1.0
+
+
+def reference_entry(base: dict[str, Any]) -> dict[str, Any]:
+    return {k: base[k] for k in ("rmse", "max_error", "safety_terminations")}
+
+
 def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
     """Evaluates ``runs`` (seeds of one configuration) on the test set beside DOB+FFPD and
     writes the best one by final validation return to ``out`` with its model card; returns the
     summary (also in ``out/results.json``)."""
     rows = []
     for run in runs:
-        policy, env_id, kwargs = load_policy(str(run / "model.zip"), None)
-        result = evaluate(policy, env_id, kwargs, episodes, nominal=False)
-        config = yaml.safe_load((run / "config.yml").read_text())
+        result = evaluate(load_policy(str(run / MODEL_FILE)), episodes)
+        config = TrainConfig.load(run / CONFIG_FILE)
         validation = float(np.load(run / "eval" / "evaluations.npz")["results"][-1].mean())
-        rows.append({"run": str(run), "config": config, "test": result, "validation": validation})
-    base_policy, _, _ = load_policy("baseline:dob_ffpd", "exo_env/BowdenForce-v0")
-    base_kwargs = {k: v for k, v in rows[0]["config"]["hyperparams"]["env_kwargs"].items()}
-    base_kwargs.pop("residual_scale", None)
-    base = evaluate(base_policy, "exo_env/BowdenForce-v0", base_kwargs, episodes, False)
+        rows.append({"run": run, "config": config, "test": result, "validation": validation})
+    base = evaluate_reference(rows[0]["config"], episodes)
     best = max(rows, key=lambda r: r["validation"])
     out.mkdir(parents=True, exist_ok=True)
-    run = Path(best["run"])
-    shutil.copy(run / "model.zip", out / "model.zip")
-    shutil.copy(run / "config.yml", out / "config.yml")
-    if (run / "vecnormalize.pkl").is_file():
-        shutil.copy(run / "vecnormalize.pkl", out / "vecnormalize.pkl")
+    run = best["run"]
+    shutil.copy(run / MODEL_FILE, out / MODEL_FILE)
+    shutil.copy(run / CONFIG_FILE, out / CONFIG_FILE)
+    if (run / NORMALIZER_FILE).is_file():
+        shutil.copy(run / NORMALIZER_FILE, out / NORMALIZER_FILE)
     curve(run, out / "training_curve.png", f"{name}: {run.name}")
-    rmse = [r["test"]["rmse"]["mean"] for r in rows]
-    mean, ci = _mean_ci(rmse)
-    paired = [
-        float(np.mean(np.array(r["test"]["per_episode_rmse"]) - np.array(base["per_episode_rmse"])))
-        for r in rows
-    ]
-    summary = {
+    summary: dict[str, Any] = {
         "name": name,
-        "env_id": best["config"]["env_id"],
-        "algo": best["config"]["algo"],
+        "env_id": best["config"].env_id,
+        "algo": best["config"].algo,
         "shipped_run": run.name,
         "test_episodes": episodes,
-        "dob_ffpd": {
-            "rmse": base["rmse"],
-            "max_error": base["max_error"],
-            "safety_terminations": base["safety_terminations"],
-        },
-        "seeds": [
-            {
-                "seed": r["config"]["seed"],
-                "rmse": r["test"]["rmse"],
-                "max_error": r["test"]["max_error"],
-                "safety_terminations": r["test"]["safety_terminations"],
-                "wall_time_s": r["config"].get("wall_time_s"),
-                "timesteps": r["config"].get("timesteps"),
-                "paired_rmse_difference_to_dob_ffpd": paired[i],
-            }
-            for i, r in enumerate(rows)
-        ],
-        "rmse_mean_over_seeds": mean,
-        "rmse_ci95_over_seeds": ci,
-        "relative_change_to_dob_ffpd": mean / base["rmse"]["mean"] - 1.0,
+        "dob_ffpd": reference_entry(base),
+        "seeds": [seed_entry(r["config"], r["test"], base) for r in rows],
     }
+    over_seeds(summary)
+    write_card(summary, best["config"], out)
+    return summary
+
+
+def refresh(folder: Path) -> dict[str, Any]:
+    """Evaluates the agent shipped in ``folder`` and DOB+FFPD again on the card's test
+    episodes and rewrites their figures in ``results.json`` and ``README.md``."""
+    summary = json.loads((folder / "results.json").read_text())
+    config = TrainConfig.load(folder / CONFIG_FILE)
+    episodes = summary["test_episodes"]
+    test = evaluate(load_policy(str(folder / MODEL_FILE)), episodes)
+    base = evaluate_reference(config, episodes)
+    summary["dob_ffpd"] = reference_entry(base)
+    shipped = next(i for i, s in enumerate(summary["seeds"]) if s["seed"] == config.seed)
+    summary["seeds"][shipped] = seed_entry(config, test, base)
+    over_seeds(summary)
+    write_card(summary, config, folder)
+    return summary
+
+
+def write_card(summary: dict[str, Any], config: TrainConfig, out: Path) -> None:
     (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "README.md").write_text(card(summary, config))
+
+
+def card(summary: dict[str, Any], config: TrainConfig) -> str:
+    """The model card of ``summary`` (``results.json``) for the shipped run's ``config``."""
+    name, episodes = summary["name"], summary["test_episodes"]
+    base = summary["dob_ffpd"]
     lines = [
         f"# Model card: `{name}`",
         "",
-        f"- **What**: {best['config']['algo'].upper()} on `{best['config']['env_id']}` "
-        f"(`{json.dumps(best['config']['hyperparams']['env_kwargs'])}`), run `{run.name}`.",
-        f"- **Trained with**: `{best['config']['command']}` — {best['config'].get('timesteps')} "
-        f"environment steps in {best['config'].get('wall_time_s')} s on this project's 2-core "
+        f"- **What**: {config.algo.upper()} on `{config.env_id}` "
+        f"(`{json.dumps(config.env_kwargs)}`), run `{summary['shipped_run']}`.",
+        f"- **Trained with**: `{config.command}` — {config.timesteps} "
+        f"environment steps in {config.wall_time_s} s on this project's 2-core "
         "machine; hyperparameters in `config.yml`.",
         "- **Training data**: randomised episodes of the knee profile, every physical parameter "
         "drawn per episode from the training ranges of `docs/model.md`; training environment "
@@ -128,38 +163,51 @@ def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
         "",
         "| policy | force RMSE (N) | max \\|error\\| (N) | safety terminations | training time |",
         "|---|---|---|---|---|",
-        f"| DOB+FFPD | {base['rmse']['mean']:.2f} ± {base['rmse']['ci95']:.2f} | "
-        f"{base['max_error']['mean']:.1f} | {base['safety_terminations']} | – |",
+        f"| {PRESET_LABELS[REFERENCE]} | {format_ci(base['rmse']['mean'], base['rmse']['ci95'])} "
+        f"| {base['max_error']['mean']:.1f} | {base['safety_terminations']} | – |",
     ]
     for s in summary["seeds"]:
         lines.append(
-            f"| seed {s['seed']} | {s['rmse']['mean']:.2f} ± {s['rmse']['ci95']:.2f} | "
+            f"| seed {s['seed']} | {format_ci(s['rmse']['mean'], s['rmse']['ci95'])} | "
             f"{s['max_error']['mean']:.1f} | {s['safety_terminations']} | {s['wall_time_s']} s |"
         )
-    if len(rows) > 1:
+    if len(summary["seeds"]) > 1:
+        interval = format_ci(summary["rmse_mean_over_seeds"], summary["rmse_ci95_over_seeds"])
         lines.append(
-            f"| mean over {len(rows)} seeds | {mean:.2f} ± {ci:.2f} (95 % CI over seeds) | | | |"
+            f"| mean over {len(summary['seeds'])} seeds | {interval} (95 % CI over seeds) | | | |"
         )
     lines += [
         "",
         f"Relative to DOB+FFPD: {100 * summary['relative_change_to_dob_ffpd']:+.1f} % force RMSE "
-        "(± columns within a row: 95 % interval over test episodes).",
+        "(± columns within a row: 95 % Student-t interval over test episodes).",
         "",
         "![training curve](training_curve.png)",
         "",
     ]
-    (out / "README.md").write_text("\n".join(lines))
-    return summary
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path)
+    p.add_argument("runs", nargs="*", type=Path)
     p.add_argument("--name", required=True)
     p.add_argument("--episodes", type=int, default=64)
+    p.add_argument(
+        "--refresh", action="store_true", help="evaluate the shipped agent NAME again (no runs)"
+    )
     args = p.parse_args(argv)
-    package(args.runs, args.name, PRETRAINED / args.name, args.episodes)
-    print((PRETRAINED / args.name / "README.md").read_text())
+    folder = PRETRAINED / args.name
+    if args.refresh:
+        if args.runs:
+            p.error("--refresh takes no runs: it evaluates the shipped agent again")
+        if not (folder / "results.json").is_file():
+            p.error(f"no shipped agent {args.name!r} in {PRETRAINED}")
+        refresh(folder)
+    else:
+        if not args.runs:
+            p.error("name the runs to package (or --refresh a shipped agent)")
+        package(args.runs, args.name, folder, args.episodes)
+    print((folder / "README.md").read_text())
 
 
 if __name__ == "__main__":

@@ -41,7 +41,6 @@ import argparse
 import csv
 import itertools
 import json
-import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -51,7 +50,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.train import ALGOS
+from agents.config import ALGORITHMS
+from exo_bench.metrics import format_ci, mean_ci
 
 SEARCH_KINDS = ("uniform", "loguniform", "choice")
 
@@ -110,7 +110,7 @@ class Sweep:
 
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise SweepError(f"{source}: name must be a non-empty string without '/'")
-        for key, allowed in (("algos", ALGOS), ("env_ids", tuple(ENV_CLASSES))):
+        for key, allowed in (("algos", tuple(ALGORITHMS)), ("env_ids", tuple(ENV_CLASSES))):
             values = getattr(self, key)
             if not isinstance(values, list) or not values:
                 raise SweepError(f"{source}: {key} must be a non-empty list")
@@ -242,8 +242,8 @@ def run_trial(config: dict[str, Any]) -> None:
         train.train(train.parser().parse_args(again), again, after_eval=Report())
     else:
         train.train(train.parser().parse_args(argv), argv, after_eval=Report())
-    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
-    result = evaluate.evaluate(policy, env_id, kwargs, config["test_episodes"], nominal=False)
+    policy = evaluate.load_policy(str(out / "model.zip"))
+    result = evaluate.evaluate(policy, config["test_episodes"])
     saved = yaml.safe_load((out / "config.yml").read_text())
     tune.report(
         {
@@ -256,12 +256,6 @@ def run_trial(config: dict[str, Any]) -> None:
             "configuration": name,
         }
     )
-
-
-def _mean_ci(values: list[float]) -> tuple[float, float]:
-    from exo_bench.metrics import mean_ci
-
-    return mean_ci(values)
 
 
 def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
@@ -277,9 +271,9 @@ def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
     rows = []
     for name in sorted({t["configuration"] for t in trials}):
         done = [t for t in trials if t["configuration"] == name and t["status"] == "ok"]
-        rmse = _mean_ci([t["test_rmse"] for t in done])
-        worst = _mean_ci([t["test_max_error"] for t in done])
-        wall = _mean_ci([t["wall_time_s"] for t in done])
+        rmse = mean_ci([t["test_rmse"] for t in done])
+        worst = mean_ci([t["test_max_error"] for t in done])
+        wall = mean_ci([t["wall_time_s"] for t in done])
         rows.append(
             {
                 "configuration": name,
@@ -309,11 +303,11 @@ def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
         "|---|---|---|---|---|---|",
     ]
     for r in rows:
-        ci = "" if math.isnan(r["test_rmse_ci95"]) else f" ± {r['test_rmse_ci95']:.2f}"
         failed = f" ({r['failed']} failed)" if r["failed"] else ""
         failed += f" ({r['unfinished']} unfinished)" if r["unfinished"] else ""
         lines.append(
-            f"| `{r['configuration']}` | {r['seeds']}{failed} | {r['test_rmse_mean']:.2f}{ci} | "
+            f"| `{r['configuration']}` | {r['seeds']}{failed} | "
+            f"{format_ci(r['test_rmse_mean'], r['test_rmse_ci95'])} | "
             f"{r['test_max_error_mean']:.1f} | {r['test_terminations']} | "
             f"{r['wall_time_s_mean']:.0f} |"
         )

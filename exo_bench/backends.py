@@ -10,9 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from exo_bench.grid import Condition
-from exo_bench.harness import PolicyResult, Trace, run_policy
-from exo_bench.policies import BenchError, Policy, load_policy
+from exo_bench.harness import BenchError, Condition, Policy, PolicyResult, Trace, run_policy
+from exo_bench.policies import load_policy
 
 BACKENDS = ("local", "ray")
 

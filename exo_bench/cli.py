@@ -24,8 +24,9 @@ from typing import Any
 
 from exo_bench import report
 from exo_bench.grid import Grid
-from exo_bench.harness import nan_to_none, trace_indices
-from exo_bench.policies import REFERENCE_POLICY, BenchError, load_policy
+from exo_bench.harness import BenchError, Condition
+from exo_bench.metrics import nan_to_none
+from exo_bench.policies import REFERENCE_POLICY, load_policy
 from exo_env.seeds import GRID_SEED, TEST_SEED
 
 #: The default set: the five classical presets and the shipped agents.
@@ -75,6 +76,23 @@ def _versions() -> dict[str, str]:
         if module is not None:
             out[name] = module.__version__
     return out
+
+
+def trace_indices(conditions: Sequence[Condition]) -> list[int]:
+    """Conditions whose traces are kept: the first knee-gait grid condition, the one at the
+    nominal friction and stiffness first when the grid has it (the paper's Figures 10, 14, 17
+    are at the nominal rig)."""
+    from exo_env import param_specs
+
+    nominal = {s["name"]: s["default"] for s in param_specs()}
+    knee = [i for i, c in enumerate(conditions) if c.group == "grid" and c.reference == "knee"]
+    at_nominal = [
+        i
+        for i in knee
+        if conditions[i].mu_theta == nominal["mu_theta"]
+        and conditions[i].spring_stiffness == nominal["spring_stiffness"]
+    ]
+    return (at_nominal or knee)[:1]
 
 
 def run_benchmark(

@@ -2,8 +2,9 @@
 
 Grid conditions run the nominal rig with ``mu_theta`` and ``spring_stiffness`` set, every other
 parameter at its default, with noise seeds ``GRID_SEED + j``; held-out conditions are the
-randomised knee-gait test episodes of ``agents.evaluate`` (every parameter drawn from the
-training ranges, seeds ``TEST_SEED + i``). A condition whose friction or stiffness lies outside
+test set of the evaluation layer (:func:`exo_bench.harness.heldout_conditions`, the one of
+``agents.evaluate``: randomised knee-gait episodes, every parameter drawn from the training
+ranges, seeds ``TEST_SEED + i``). A condition whose friction or stiffness lies outside
 the training ranges is out of distribution (``ood``).
 
 A grid file (YAML) sets any of the fields of :class:`Grid`::
@@ -17,39 +18,16 @@ A grid file (YAML) sets any of the fields of :class:`Grid`::
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from exo_bench.policies import BenchError
+from exo_bench.harness import GAIT_REFERENCES, BenchError, Condition, heldout_conditions
 from exo_env import param_specs, training_ranges
-from exo_env.seeds import GRID_SEED, TEST_SEED
+from exo_env.seeds import GRID_SEED
 
-#: Reference profiles a grid may use (gait ones have a cycle; the others do not).
-REFERENCES = ("knee", "hip", "ankle", "multisine", "sweep", "step")
-GAIT_REFERENCES = ("knee", "hip", "ankle")
-
-
-@dataclass(frozen=True)
-class Condition:
-    """One evaluated episode's conditions."""
-
-    group: str  # "grid" or "heldout"
-    reference: str
-    seed: int
-    mu_theta: float = math.nan  # set in the grid; drawn (and read back) in the held-out set
-    spring_stiffness: float = math.nan
-    ood: bool = False
-
-    def env_kwargs(self) -> dict[str, Any]:
-        if self.group == "heldout":
-            return {"randomize": True, "reference": self.reference}
-        return {
-            "randomize": False,
-            "reference": self.reference,
-            "params": {"mu_theta": self.mu_theta, "spring_stiffness": self.spring_stiffness},
-        }
+#: Reference profiles a grid may use (the gait ones have a cycle; the others do not).
+REFERENCES = (*GAIT_REFERENCES, "multisine", "sweep", "step")
 
 
 @dataclass
@@ -129,7 +107,7 @@ class Grid:
                     ood = not (mu_lo <= mu <= mu_hi and k_lo <= k <= k_hi)
                     for j in range(self.seeds):
                         out.append(Condition("grid", ref, GRID_SEED + j, mu, k, ood))
-        out.extend(Condition("heldout", "knee", TEST_SEED + i) for i in range(self.heldout))
+        out.extend(heldout_conditions(self.heldout))
         return out
 
 

@@ -1,26 +1,200 @@
-"""Evaluates a policy on every condition at once: one batched Rust environment per policy.
+"""The batched episode loop: a policy on a set of conditions, in one Rust vector environment.
 
-Every environment of the batch is one condition (its own reference, parameters and seed), so a
-policy's whole grid advances in one call per control step; the first episode of each is kept.
-Policies see the same conditions and the same noise seeds (a paired comparison).
+With :mod:`exo_bench.metrics` this is the evaluation layer, the one place where policies run
+for evaluation: ``agents.evaluate`` (and through it ``agents.package`` and ``agents.sweep``)
+and ``exo-bench`` call :func:`run_policy`. It imports the environments (:mod:`exo_env`) and
+the classical presets (:mod:`baselines`), nothing from ``agents`` nor from the rest of
+``exo_bench``; a trained model reaches it as anything with stable-baselines3's ``predict``
+(``agents.models`` loads them from disk, :meth:`Policy.from_model` wraps one).
+
+Every environment of the batch is one :class:`Condition` (its own reference, parameters and
+seed), so the whole set advances in one call per control step; the first episode of each is
+kept. Policies see the same conditions and the same noise seeds (a paired comparison).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from exo_bench.grid import GAIT_REFERENCES, Condition
 from exo_bench.metrics import episode_metrics
-from exo_bench.policies import Policy, bind
+from exo_env.seeds import TEST_SEED
 
+#: Reference profiles with a gait cycle (their peaks are also scored per place in the cycle).
+GAIT_REFERENCES = ("knee", "hip", "ankle")
 #: Keywords the conditions set; a policy's own values of them are dropped.
 CONDITION_KEYS = ("randomize", "reference", "params")
+#: Labels of the classical presets in tables and model cards.
+PRESET_LABELS = {
+    "p": "P",
+    "pd": "PD",
+    "pid_pid": "PID/PID",
+    "ffpd": "FFPD",
+    "dob_ffpd": "DOB+FFPD",
+    "open_loop": "open loop",
+}
+
+
+class BenchError(ValueError):
+    """A bad policy spec, model file or grid (the message says what and what is allowed)."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One evaluated episode's conditions.
+
+    ``group`` is ``"grid"`` (the nominal rig with ``mu_theta`` and ``spring_stiffness`` set),
+    ``"heldout"`` (every parameter drawn from the training ranges; the two read back from the
+    episode) or ``"nominal"`` (the nominal rig).
+    """
+
+    group: str
+    reference: str
+    seed: int
+    mu_theta: float = math.nan
+    spring_stiffness: float = math.nan
+    ood: bool = False
+
+    def env_kwargs(self) -> dict[str, Any]:
+        if self.group == "heldout":
+            return {"randomize": True, "reference": self.reference}
+        if self.group == "nominal":
+            return {"randomize": False, "reference": self.reference}
+        return {
+            "randomize": False,
+            "reference": self.reference,
+            "params": {"mu_theta": self.mu_theta, "spring_stiffness": self.spring_stiffness},
+        }
+
+
+def heldout_conditions(episodes: int, nominal: bool = False) -> list[Condition]:
+    """The held-out test set: ``episodes`` randomised knee-gait episodes seeded ``TEST_SEED + i``
+    (never used in training nor in model selection), or with ``nominal`` the nominal rig with
+    the same noise seeds."""
+    group = "nominal" if nominal else "heldout"
+    return [Condition(group, "knee", TEST_SEED + i) for i in range(episodes)]
+
+
+@runtime_checkable
+class Predictor(Protocol):
+    """Anything with SB3's ``predict``: ``(obs, state, episode_start) -> (actions, state)``."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+class SavedModel(Protocol):
+    """What :meth:`Policy.from_model` reads of a model loaded from disk (``agents.models``)."""
+
+    path: Path
+    algo: str
+    env_id: str
+    env_kwargs: Mapping[str, Any]
+    kind: str
+    predictor: Predictor
+
+
+@dataclass
+class Policy:
+    """A policy as the evaluation sees it.
+
+    Attributes:
+        label: its name in tables and figures.
+        spec: where it came from (``baseline:dob_ffpd``, ``sb3:...``).
+        env_id: the environment it acts in.
+        env_kwargs: keywords of that environment it was built for (``residual_scale``, ...);
+            the conditions override ``reference``, ``params`` and ``randomize``.
+        predictor: the object whose ``predict`` gives the actions.
+        kind: ``"classical"``, ``"residual RL"`` or ``"pure RL"``.
+    """
+
+    label: str
+    spec: str
+    env_id: str
+    env_kwargs: Mapping[str, Any]
+    predictor: Predictor
+    kind: str
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def predict(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        actions, _ = self.predictor.predict(obs, episode_start=episode_start, deterministic=True)
+        return np.asarray(actions, dtype=np.float32).reshape(len(obs), 1)
+
+    @classmethod
+    def from_model(cls, model: SavedModel, spec: str, label: str | None = None) -> Policy:
+        """A trained model (labelled by its run folder unless ``label`` is given)."""
+        return cls(
+            label=label or model.path.parent.name,
+            spec=spec,
+            env_id=model.env_id,
+            env_kwargs=dict(model.env_kwargs),
+            predictor=model.predictor,
+            kind=model.kind,
+            info={"algo": model.algo, "path": str(model.path)},
+        )
+
+
+def baseline_policy(name: str, env_id: str = "exo_env/BowdenForce-v0") -> Policy:
+    """The classical preset ``name`` (:data:`baselines.PRESETS`), built for the layout of the
+    environment it is run in; :class:`BenchError` for an unknown preset."""
+    from baselines import PRESETS
+
+    if name not in PRESETS:
+        raise BenchError(
+            f"unknown preset {name!r} in baseline:{name}; presets: {', '.join(PRESETS)}"
+        )
+    return Policy(
+        label=PRESET_LABELS.get(name, name),
+        spec=f"baseline:{name}",
+        env_id=env_id,
+        env_kwargs={},
+        predictor=_Preset(name),
+        kind="classical",
+    )
+
+
+class _Preset:
+    """A preset whose controller is built for the environment's layout on first use."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.policy: Any = None
+
+    def bind(self, env: Any) -> None:
+        from baselines import make_policy
+
+        self.policy = make_policy(self.name, env)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        if self.policy is None:
+            raise RuntimeError("bind() the controller to its environment first")
+        return self.policy.predict(observation, state, episode_start, deterministic)
+
+
+def bind(policy: Policy, env: Any) -> None:
+    """Prepares ``policy`` for ``env`` (a batched env): checks the observation and binds
+    classical controllers to its layout."""
+    if isinstance(policy.predictor, _Preset):
+        policy.predictor.bind(env)
+        return
+    space = getattr(policy.predictor, "observation_space", None)
+    expected = env.single_observation_space.shape
+    if space is not None and space.shape != expected:
+        raise BenchError(
+            f"policy {policy.label!r} expects observations of shape {space.shape}, but "
+            f"{policy.env_id} with {dict(policy.env_kwargs)} gives {expected}"
+        )
 
 
 @dataclass
@@ -39,23 +213,6 @@ class PolicyResult:
     traces: dict[int, Trace]
     wall_s: float
     steps: int
-
-
-def trace_indices(conditions: Sequence[Condition]) -> list[int]:
-    """Conditions whose traces are kept: the first knee-gait grid condition, the one at the
-    nominal friction and stiffness first when the grid has it (the paper's Figures 10, 14, 17
-    are at the nominal rig)."""
-    from exo_env import param_specs
-
-    nominal = {s["name"]: s["default"] for s in param_specs()}
-    knee = [i for i, c in enumerate(conditions) if c.group == "grid" and c.reference == "knee"]
-    at_nominal = [
-        i
-        for i in knee
-        if conditions[i].mu_theta == nominal["mu_theta"]
-        and conditions[i].spring_stiffness == nominal["spring_stiffness"]
-    ]
-    return (at_nominal or knee)[:1]
 
 
 def run_policy(
@@ -142,10 +299,3 @@ def run_policy(
                 command=command[:m, i].copy(),
             )
     return PolicyResult(rows, traces, time.perf_counter() - start, steps * n)
-
-
-def nan_to_none(value: Any) -> Any:
-    """``None`` for NaN floats (JSON has no NaN)."""
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    return value

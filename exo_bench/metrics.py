@@ -1,9 +1,11 @@
-"""Force-tracking metrics and their intervals, defined once (docs/benchmark.md lists the
-benchmark's metrics with these definitions; ``baselines.reproduce`` and ``baselines.tune`` use
-them too).
+"""Force-tracking metrics and their intervals, defined once for everything that evaluates.
 
-This module needs numpy only: scipy (for the lag, the peaks and the t quantile) is imported where
-it is used.
+The evaluation layer is this module and :mod:`exo_bench.harness`: they sit below every
+evaluating command (``agents.evaluate``, ``agents.package``, ``agents.sweep``, ``exo-bench``,
+``baselines.reproduce`` and ``baselines.tune``) and import nothing from ``agents`` or from the
+rest of ``exo_bench``. This module needs numpy only (scipy for the lag, the peaks and the t
+quantile, imported where used); docs/benchmark.md lists the benchmark's metrics with these
+definitions.
 
 Every episode metric takes one episode's signals sampled every ``dt`` seconds: the reference
 ``ref`` and the true distal force ``force`` (N), the applied servo command ``command``
@@ -214,7 +216,8 @@ def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[
     a reference without peaks, is no sample). Of the ``n`` values left, the half-width is
     ``t((1 + level) / 2, n − 1) · s / √n`` with ``s`` the sample standard deviation (n − 1 in
     its denominator). One value gives ``(value, NaN)``: no interval from one sample, never a
-    zero width; no value gives ``(NaN, NaN)``.
+    zero width; no value gives ``(NaN, NaN)``. The one interval of every table, model card and
+    sweep summary of the project.
     """
     x = np.asarray(values, np.float64)
     x = x[~np.isnan(x)]
@@ -237,3 +240,10 @@ def format_ci(mean: float, half: float, digits: int = 2) -> str:
     if math.isnan(half):
         return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} ± {half:.{digits}f}"
+
+
+def nan_to_none(value: object) -> object:
+    """``None`` for NaN floats (JSON has no NaN)."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value

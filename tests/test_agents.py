@@ -38,12 +38,12 @@ def test_each_algorithm_trains_saves_reloads_and_predicts(tmp_path, algo):
     config = yaml.safe_load((out / "config.yml").read_text())
     assert config["algo"] == algo and config["env_id"] == ENV and config["timesteps"] >= 2048
     assert (out / "best_model.zip").is_file() and (out / "checkpoints").is_dir()
-    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
-    assert env_id == ENV
+    policy = evaluate.load_policy(str(out / "model.zip"))
+    assert policy.env_id == ENV and policy.label == algo
     obs = np.zeros((3, 14), dtype=np.float32)
-    actions, _ = policy.predict(obs, deterministic=True)
+    actions, _ = policy.predictor.predict(obs, deterministic=True)
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
-    result = evaluate.evaluate(policy, env_id, kwargs, episodes=2, nominal=True)
+    result = evaluate.evaluate(policy, episodes=2, nominal=True)
     assert np.isfinite(result["rmse"]["mean"])
 
 
@@ -116,8 +116,7 @@ def test_pretrained_agents_load_and_evaluate_on_the_test_set(name):
     folder = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / name
     for file in ("model.zip", "config.yml", "README.md", "training_curve.png", "results.json"):
         assert (folder / file).is_file(), file
-    policy, env_id, kwargs = evaluate.load_policy(str(folder / "model.zip"), None)
-    result = evaluate.evaluate(policy, env_id, kwargs, episodes=4, nominal=False)
+    result = evaluate.evaluate(evaluate.load_policy(str(folder / "model.zip")), episodes=4)
     assert np.isfinite(result["rmse"]["mean"]) and result["rmse"]["mean"] < 100.0
 
 
@@ -132,9 +131,9 @@ def test_normalised_training_evaluates_with_its_statistics(tmp_path, normalize, 
         [*args, "--eval-freq", "256", "--eval-episodes", "1", "--out", str(out), "--no-progress"]
     )
     assert (out / "vecnormalize.pkl").is_file()
-    policy, env_id, kwargs = evaluate.load_policy(str(out / "model.zip"), None)
-    result = evaluate.evaluate(policy, env_id, kwargs, episodes=1, nominal=True)
+    result = evaluate.evaluate(evaluate.load_policy(str(out / "model.zip")), 1, nominal=True)
     assert np.isfinite(result["rmse"]["mean"])
+    assert np.isnan(result["rmse"]["ci95"])  # no interval from one episode
     if stats:
         (out / "vecnormalize.pkl").unlink()
         with pytest.raises(BenchError, match="vecnormalize.pkl"):
@@ -192,8 +191,8 @@ def test_shipped_test_set_figures_are_what_the_model_scores(name):
     summary = json.loads((folder / "results.json").read_text())
     config = yaml.safe_load((folder / "config.yml").read_text())
     shipped = next(s for s in summary["seeds"] if s["seed"] == config["seed"])
-    policy, env_id, kwargs = evaluate.load_policy(str(folder / "model.zip"), None)
-    result = evaluate.evaluate(policy, env_id, kwargs, summary["test_episodes"], nominal=False)
+    policy = evaluate.load_policy(str(folder / "model.zip"))
+    result = evaluate.evaluate(policy, summary["test_episodes"])
     assert result["rmse"]["mean"] == pytest.approx(shipped["rmse"]["mean"], rel=1e-9)
     assert result["safety_terminations"] == shipped["safety_terminations"]
 

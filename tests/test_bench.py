@@ -143,12 +143,13 @@ def test_heldout_set_is_that_of_agents_evaluate():
     from agents.evaluate import evaluate
     from agents.evaluate import load_policy as load_eval
 
-    policy, env_id, kwargs = load_eval("baseline:dob_ffpd", None)
-    expected = evaluate(policy, env_id, kwargs, 3, nominal=False)["per_episode_rmse"]
+    expected = evaluate(load_eval("baseline:dob_ffpd"), 3)
     conditions = Grid.from_dict({**TINY, "heldout": 3}).conditions()
     held = [c for c in conditions if c.group == "heldout"]
-    rows = run_policy(load_policy("baseline:dob_ffpd"), held).rows
-    assert [r["rmse"] for r in rows] == pytest.approx(expected, rel=1e-12)
+    rmse = [r["rmse"] for r in run_policy(load_policy("baseline:dob_ffpd"), held).rows]
+    # The same episodes, the same metric and the same interval: one definition of each.
+    assert rmse == expected["per_episode_rmse"]
+    assert (expected["rmse"]["mean"], expected["rmse"]["ci95"]) == m.mean_ci(rmse)
 
 
 def test_policies_see_the_same_conditions_whatever_else_runs():

@@ -1,0 +1,136 @@
+"""Trained models on disk: the files of a run or of a shipped agent, and loading them.
+
+A model is a ``.zip`` saved by ``agents.train`` (``model.zip``, ``best_model.zip`` or a
+checkpoint) with the run's ``config.yml`` beside it (a :class:`agents.config.TrainConfig`:
+algorithm, environment and its keywords) and, for a model trained on normalised observations,
+``vecnormalize.pkl``. The shipped agents are such folders in ``agents/pretrained/``.
+
+This module is the only one that knows that layout and the pretrained folder: ``exo-bench``
+(``exo_bench.policies``) and ``agents.evaluate`` load models through :func:`load_model` and
+:func:`pretrained`, never the reverse (nothing here imports the benchmark). stable-baselines3
+(and torch) is imported when a model is loaded, not before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.config import ALGORITHMS, ConfigError, TrainConfig
+
+#: The shipped agents, one folder each.
+PRETRAINED = Path(__file__).resolve().parent / "pretrained"
+#: The files of a run's folder (and of a shipped agent's): the final model, the run's config
+#: and, for a run on normalised observations or returns, the normaliser's statistics.
+MODEL_FILE = "model.zip"
+CONFIG_FILE = "config.yml"
+NORMALIZER_FILE = "vecnormalize.pkl"
+
+
+class ModelError(ValueError):
+    """A missing, corrupt or incompatible model file (the message names the file and why)."""
+
+
+def algorithm_class(algo: str) -> Any:
+    """The stable-baselines3 class of ``algo`` (a key of :data:`agents.config.ALGORITHMS`)."""
+    import stable_baselines3
+
+    return getattr(stable_baselines3, ALGORITHMS[algo])
+
+
+@dataclass
+class Model:
+    """A model loaded from disk, ready to act.
+
+    Attributes:
+        path: its ``.zip``.
+        config: the run's configuration (``config.yml`` beside it).
+        predictor: the object whose ``predict`` gives the actions (SB3's, with the saved
+            observation normalisation where the run used it).
+    """
+
+    path: Path
+    config: TrainConfig
+    predictor: Any
+
+    @property
+    def algo(self) -> str:
+        return self.config.algo
+
+    @property
+    def env_id(self) -> str:
+        return self.config.env_id
+
+    @property
+    def env_kwargs(self) -> Mapping[str, Any]:
+        return self.config.env_kwargs
+
+    @property
+    def kind(self) -> str:
+        """``"residual RL"`` (acting on a residual environment) or ``"pure RL"``."""
+        return "residual RL" if "Residual" in self.config.env_id else "pure RL"
+
+
+def pretrained_names() -> list[str]:
+    """Names of the shipped agents."""
+    if not PRETRAINED.is_dir():
+        return []
+    return sorted(p.name for p in PRETRAINED.iterdir() if (p / MODEL_FILE).is_file())
+
+
+def pretrained(name: str) -> Path:
+    """The model file of the shipped agent ``name``; :class:`ModelError` if none is shipped."""
+    if name not in pretrained_names():
+        raise ModelError(
+            f"no pretrained model {name!r} in {PRETRAINED}; shipped: "
+            f"{', '.join(pretrained_names()) or 'none'}"
+        )
+    return PRETRAINED / name / MODEL_FILE
+
+
+def load_model(path: Path, source: str | None = None) -> Model:
+    """The model saved at ``path`` with its config; :class:`ModelError` for a missing file, a
+    missing or malformed ``config.yml``, or a file SB3 cannot load. ``source`` (what the user
+    wrote, if it was not the path) is named in the message for a missing file."""
+    if not path.is_file():
+        origin = f" (from {source!r})" if source else ""
+        raise ModelError(f"model file {str(path)!r}{origin} does not exist")
+    config_path = path.parent / CONFIG_FILE
+    if not config_path.is_file():
+        raise ModelError(
+            f"{str(config_path)!r} is missing: the config saved by agents.train beside the "
+            "model names its algorithm and environment"
+        )
+    try:
+        config = TrainConfig.load(config_path)
+        norm_obs, _ = config.normalize
+    except ConfigError as err:
+        raise ModelError(str(err)) from None
+    try:
+        model = algorithm_class(config.algo).load(path, device="cpu")
+    except Exception as err:  # a corrupt or foreign zip
+        raise ModelError(f"cannot load {str(path)!r} as a {config.algo} model: {err}") from None
+    predictor = _Normalized(model, path.parent / NORMALIZER_FILE) if norm_obs else model
+    return Model(path=path, config=config, predictor=predictor)
+
+
+class _Normalized:
+    """A model trained under ``VecNormalize``: observations normalised with its saved statistics."""
+
+    def __init__(self, model: Any, stats: Path) -> None:
+        import pickle
+
+        if not stats.is_file():
+            raise ModelError(
+                f"{str(stats)!r} is missing: the model was trained on normalised observations"
+            )
+        with stats.open("rb") as f:
+            self.normalizer = pickle.load(f)  # SB3's VecNormalize, as VecNormalize.load does
+        self.model = model
+        self.observation_space = model.observation_space
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = self.normalizer.normalize_obs(observation)
+        return self.model.predict(obs, state, episode_start, deterministic)
