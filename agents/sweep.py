@@ -4,11 +4,12 @@
     exo-sweep my_sweep.yml --address ray://head:10001 --cpus-per-trial 2
     exo-sweep my_sweep.yml --resume                                  # continue a killed sweep
 
-Each trial runs the training entry point (``agents.train``) with its configuration's
-``--set`` overrides and seed, reports every validation evaluation to Ray Tune as it goes, then
-evaluates the final model on the held-out test set and reports that. Results land in
+Each trial trains (``agents.train.train``) the :class:`agents.config.TrainConfig` of its
+algorithm, environment, overrides and seed, reports every validation evaluation to Ray Tune as
+it goes, then evaluates the final model on the held-out test set (``agents.evaluate``) and
+reports that; a trial's ``config.yml`` records it as started by ``exo-sweep``. Results land in
 ``<out>/<name>/``: ``trials.csv`` (one row per trial), ``results.csv`` and ``results.md`` (one
-row per configuration: mean and 95 % confidence interval over seeds), each trial's run folder
+row per configuration: mean and 95 % Student-t interval over seeds), each trial's run folder
 under ``runs/`` and, per configuration, the best seed (by final validation return, never by the
 test set) exported as in ``agents/pretrained/`` under ``best/``.
 
@@ -51,6 +52,7 @@ import numpy as np
 import yaml
 
 from agents.config import ALGORITHMS
+from agents.models import CONFIG_FILE, MODEL_FILE
 from exo_bench.metrics import format_ci, mean_ci
 
 SEARCH_KINDS = ("uniform", "loguniform", "choice")
@@ -197,16 +199,23 @@ def _short(v: Any) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+def _plain(value: Any) -> Any:
+    """A sampled value as the plain Python number YAML writes (Ray may hand out numpy ones)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 def run_trial(config: dict[str, Any]) -> None:
     """One trial (runs in a Ray worker): train, report evaluations, test, report the result."""
     from ray import tune
     from stable_baselines3.common.callbacks import BaseCallback
 
     from agents import evaluate, train
+    from agents.config import TrainConfig
 
-    overrides = {**config["grid"], **config["search"]}
+    overrides = {k: _plain(v) for k, v in {**config["grid"], **config["search"]}.items()}
     name = label(config["algo"], config["env_id"], overrides)
     out = Path(config["out"]) / "runs" / f"{name}_s{config['seed']}"
+    trial = f"sweep {Path(config['out']).name!r}, trial {out.name}"
 
     class Report(BaseCallback):
         def _on_step(self) -> bool:
@@ -219,39 +228,44 @@ def run_trial(config: dict[str, Any]) -> None:
             )
             return True
 
-    argv = [
-        "--algo", config["algo"], "--env", config["env_id"], "--seed", str(config["seed"]),
-        "--timesteps", str(config["timesteps"]), "--eval-freq", str(config["eval_freq"]),
-        "--eval-episodes", str(config["eval_episodes"]), "--threads", str(config["threads"]),
-        "--out", str(out), "--no-progress",
-    ]  # fmt: skip
-    if config.get("n_envs"):
-        argv += ["--n-envs", str(config["n_envs"])]
-    for key, value in overrides.items():
-        argv += ["--set", f"{key}={json.dumps(value)}"]
+    evaluation = {"eval_freq": config["eval_freq"], "eval_episodes": config["eval_episodes"]}
     checkpoints = sorted(
         (out / "checkpoints").glob("rl_model_*_steps.zip"),
         key=lambda p: int(p.stem.split("_")[-2]),
     )
-    if (out / "model.zip").is_file() and (out / "config.yml").is_file():
+    common = {"threads": config["threads"], "progress": False, "after_eval": Report()}
+    if (out / MODEL_FILE).is_file() and (out / CONFIG_FILE).is_file():
         pass  # finished before the sweep was interrupted: only the test remains
     elif checkpoints:  # a trial restarted after a kill continues its own last checkpoint
-        again = ["--resume", str(checkpoints[-1]), "--timesteps", str(config["timesteps"])]
-        again += ["--eval-freq", str(config["eval_freq"]), "--threads", str(config["threads"])]
-        again += ["--eval-episodes", str(config["eval_episodes"]), "--no-progress"]
-        train.train(train.parser().parse_args(again), again, after_eval=Report())
+        resumed, _ = train.resume_config(
+            checkpoints[-1],
+            f"exo-sweep --resume ({trial})",
+            timesteps=config["timesteps"],
+            **evaluation,
+        )
+        train.train(resumed, out, resume=checkpoints[-1], **common)
     else:
-        train.train(train.parser().parse_args(argv), argv, after_eval=Report())
-    policy = evaluate.load_policy(str(out / "model.zip"))
+        run = TrainConfig.resolve(
+            config["algo"],
+            config["env_id"],
+            config["seed"],
+            overrides,
+            timesteps=config["timesteps"],
+            n_envs=config.get("n_envs") or None,
+            command=f"exo-sweep ({trial})",
+            **evaluation,
+        )
+        train.train(run, out, **common)
+    policy = evaluate.load_policy(str(out / MODEL_FILE))
     result = evaluate.evaluate(policy, config["test_episodes"])
-    saved = yaml.safe_load((out / "config.yml").read_text())
+    saved = TrainConfig.load(out / CONFIG_FILE)
     tune.report(
         {
-            "timesteps": int(saved["timesteps"]),
+            "timesteps": saved.timesteps,
             "test_rmse": result["rmse"]["mean"],
             "test_max_error": result["max_error"]["mean"],
             "test_terminations": result["safety_terminations"],
-            "wall_time_s": float(saved["wall_time_s"]),
+            "wall_time_s": saved.wall_time_s,
             "run": str(out),
             "configuration": name,
         }

@@ -5,17 +5,21 @@
     python -m agents.train --resume runs/<run>/checkpoints/rl_model_40000_steps.zip
 
 Hyperparameters come from ``agents/hyperparams/{algo}.yml`` keyed by env id (``--set key=value``
-overrides one, the value parsed as YAML). Training runs on a batched ``RustVecEnv`` under
-``VecMonitor`` (and ``VecNormalize`` where the config asks for it). An evaluation callback
-runs on held-out validation conditions — randomised episodes whose seeds (from 10⁹ up) never
-occur in training (training environment ``i`` of seed ``s`` starts from ``s·10⁴ + i``) — and
-keeps the best model; ``agents.evaluate`` tests on another held-out set (seeds from 2·10⁹).
-Checkpoints (with replay buffer and normaliser statistics, each written to a temporary file and
-renamed, so a checkpoint is complete or absent), tensorboard logs, a progress bar, and the
-resolved config next to the model; ``--resume`` continues a checkpoint with its step count,
-replay buffer, normaliser and evaluation log (``--timesteps`` sets a new total). SIGINT or
-SIGTERM stops training at the next step, saves a checkpoint, prints the ``--resume`` command
-and exits with status 128 + the signal number.
+overrides one, the value parsed as YAML). The command line resolves them into a
+:class:`agents.config.TrainConfig`, as ``agents.sweep`` does for its trials, and :func:`train`
+trains that object and saves it as the run's ``config.yml``. Training runs on a batched
+``RustVecEnv`` under ``VecMonitor`` (and ``VecNormalize`` where the config asks for it). An
+evaluation callback runs on held-out validation conditions — randomised episodes whose seeds
+(from 10⁹ up) never occur in training (training environment ``i`` of seed ``s`` starts from
+``s·10⁴ + i``) — and keeps the best model; ``agents.evaluate`` tests on another held-out set
+(seeds from 2·10⁹). Checkpoints (with replay buffer and normaliser statistics, each written to
+a temporary file and renamed, so a checkpoint is complete or absent), tensorboard logs, a
+progress bar, and the resolved config next to the model; ``--resume`` continues a checkpoint
+with its step count, replay buffer, normaliser, evaluation log and saved config
+(``--timesteps`` sets a new total; ``--eval-freq``, ``--eval-episodes`` and
+``--checkpoint-freq`` replace the run's own). SIGINT or SIGTERM stops training at the next
+step, saves a checkpoint, prints the ``--resume`` command and exits with status 128 + the
+signal number.
 
 Residual-learning practice (Silver et al. 2018, "Residual Policy Learning"): with
 ``zero_init_actor`` the actor's last layer starts at zero, so a residual agent starts exactly at
@@ -29,52 +33,21 @@ import json
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from exo_env.seeds import TEST_SEED as TEST_SEED
+from agents.config import ALGORITHMS, SEED_LIMIT, ConfigError, TrainConfig
+from agents.models import CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, algorithm_class
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
-HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
-ALGOS = ("ppo", "sac", "td3")
-#: First seed of the validation conditions of the evaluation callback (model selection), and
-#: of the test conditions of ``agents.evaluate``; neither set occurs in training.
+#: First seed of the validation conditions of the evaluation callback (model selection); the
+#: test conditions of ``agents.evaluate`` start from ``exo_env.seeds.TEST_SEED``. Neither set
+#: occurs in training.
 EVAL_SEED = VALIDATION_SEED
-
-
-def load_hyperparams(algo: str, env_id: str, overrides: list[str] | None = None) -> dict[str, Any]:
-    """The config of ``env_id`` in ``{algo}.yml`` with ``key=value`` overrides (YAML values)."""
-    path = HYPERPARAMS / f"{algo}.yml"
-    with path.open() as f:
-        table = yaml.safe_load(f)
-    if env_id not in table:
-        raise SystemExit(
-            f"error: {path} has no entry for env id {env_id!r}; entries: {sorted(table)}"
-        )
-    config = dict(table[env_id])
-    for item in overrides or []:
-        if "=" not in item:
-            raise SystemExit(f"error: --set expects key=value, got {item!r}")
-        key, value = item.split("=", 1)
-        set_dotted(config, key, yaml.safe_load(value))
-    return config
-
-
-def set_dotted(config: dict[str, Any], key: str, value: Any) -> None:
-    """Sets ``config[key]``; a dotted key (``env_kwargs.residual_scale``) sets a nested entry."""
-    *parents, last = key.split(".")
-    node = config
-    for name in parents:
-        child = node.get(name)
-        if child is None:
-            child = node[name] = {}
-        if not isinstance(child, dict):
-            raise SystemExit(f"error: --set {key}: {name!r} is not a mapping")
-        node = child
-    node[last] = value
 
 
 def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]):
@@ -155,20 +128,10 @@ ALGO_KEYS = {
 }
 
 
-def normalize_flags(value: Any) -> tuple[bool, bool]:
-    """``(norm_obs, norm_reward)`` of the ``normalize`` setting: ``true`` (both), ``"reward"``
-    (returns only: the policy then needs no statistics at inference) or ``"obs"``."""
-    table = {True: (True, True), "reward": (False, True), "obs": (True, False)}
-    if value not in table or isinstance(value, int) and not isinstance(value, bool):
-        raise SystemExit(f"error: normalize must be false, true, 'reward' or 'obs', got {value!r}")
-    return table[value]
-
-
 def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: str | None):
-    from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    cls = algorithm_class(algo)
     warmup = int(config.get("critic_warmup") or 0)
     if warmup:
         if algo == "ppo":
@@ -196,65 +159,54 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
 
 
 def train(
-    args: argparse.Namespace, argv_used: list[str] | None = None, after_eval: Any = None
+    config: TrainConfig,
+    out: Path,
+    *,
+    resume: Path | None = None,
+    threads: int = 1,
+    progress: bool = True,
+    after_eval: Any = None,
 ) -> Path:
-    """Trains as the command line says; ``after_eval`` (an SB3 callback) runs after every
-    evaluation (``self.parent`` is the ``EvalCallback``). Returns the final model's path."""
+    """Trains the run ``config`` describes into ``out``, from scratch or continuing the
+    checkpoint ``resume`` (of the run in ``out``, whose saved config ``config`` then is: see
+    :func:`resume_config`). ``after_eval`` (an SB3 callback) runs after every evaluation
+    (``self.parent`` is the ``EvalCallback``). Writes ``config`` as ``out/config.yml`` at the
+    start and, with the outcome, at the end; returns the final model's path."""
     import torch
-    from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.checkpoints import AtomicCheckpoint, StopOnSignal, atomic_write, save_checkpoint
 
-    torch.set_num_threads(args.threads)
-    resume = Path(args.resume) if args.resume else None
+    torch.set_num_threads(threads)
     if resume is not None:
-        out = resume.parent.parent
         if not resume.is_file():
             raise SystemExit(f"error: checkpoint {str(resume)!r} does not exist")
         checkpoint_steps(resume)
-        if not (out / "config.yml").is_file():
-            raise SystemExit(f"error: {str(out / 'config.yml')!r} is missing: not a training run")
-        saved = yaml.safe_load((out / "config.yml").read_text())
-        algo, env_id, seed = saved["algo"], saved["env_id"], saved["seed"]
-        config = saved["hyperparams"]
-        if args.timesteps is not None:
-            config["n_timesteps"] = args.timesteps
-        previous_wall = float(saved.get("wall_time_s", 0.0))
-    else:
-        previous_wall = 0.0
-        algo, env_id, seed = args.algo, args.env, args.seed
-        config = load_hyperparams(algo, env_id, args.set)
-        if args.timesteps is not None:
-            config["n_timesteps"] = args.timesteps
-        if args.n_envs is not None:
-            config["n_envs"] = args.n_envs
-        name = f"{algo}_{env_id.split('/')[-1]}_s{seed}"
-        out = Path(args.out) if args.out else Path("runs") / name
+    previous_wall = (config.wall_time_s or 0.0) if resume is not None else 0.0
     out.mkdir(parents=True, exist_ok=True)
-    n_envs = int(config["n_envs"])
-    env_kwargs = dict(config.get("env_kwargs") or {})
-    env = make_env(env_id, n_envs, seed * TRAIN_SEED_STRIDE, env_kwargs)
-    eval_env = make_env(env_id, min(n_envs, args.eval_episodes), EVAL_SEED, env_kwargs)
-    if config.get("normalize"):
-        norm_obs, norm_reward = normalize_flags(config["normalize"])
-        env = VecNormalize(
-            env, gamma=config.get("gamma", 0.99), norm_obs=norm_obs, norm_reward=norm_reward
-        )
+    n_envs = config.n_envs
+    norm_obs, norm_reward = config.normalize
+    env = make_env(config.env_id, n_envs, config.seed * TRAIN_SEED_STRIDE, config.env_kwargs)
+    eval_env = make_env(
+        config.env_id, min(n_envs, config.eval_episodes), EVAL_SEED, config.env_kwargs
+    )
+    if norm_obs or norm_reward:
+        gamma = config.hyperparams.get("gamma", 0.99)
+        env = VecNormalize(env, gamma=gamma, norm_obs=norm_obs, norm_reward=norm_reward)
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm_obs, norm_reward=False)
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     if resume is not None:
-        model = load_checkpoint(cls, resume, env, bool(config.get("normalize")))
+        model = load_checkpoint(algorithm_class(config.algo), resume, env, norm_obs or norm_reward)
         env = model.get_env()
         print(f"resuming {resume} at {model.num_timesteps} steps")
     else:
-        model = build_model(algo, config, env, seed, str(out / "tensorboard"))
-    total = int(config["n_timesteps"])
-    every = max(args.eval_freq // n_envs, 1)
+        model = build_model(
+            config.algo, config.hyperparams, env, config.seed, str(out / "tensorboard")
+        )
+    every = max(config.eval_freq // n_envs, 1)
     evaluation = EvalCallback(
         eval_env,
-        n_eval_episodes=args.eval_episodes,
+        n_eval_episodes=config.eval_episodes,
         eval_freq=every,
         best_model_save_path=str(out),
         log_path=str(out / "eval"),
@@ -267,78 +219,88 @@ def train(
     stop = StopOnSignal()
     callbacks = CallbackList(
         [
-            AtomicCheckpoint(max(args.checkpoint_freq // n_envs, 1), out / "checkpoints"),
+            AtomicCheckpoint(max(config.checkpoint_freq // n_envs, 1), out / "checkpoints"),
             evaluation,
             stop,
         ]
     )
-    resolved = {
-        "algo": algo,
-        "env_id": env_id,
-        "seed": seed,
-        "hyperparams": config,
-        "command": " ".join(["python -m agents.train", *(argv_used or [])]),
-        "train_seeds": f"env i starts from seed {seed * TRAIN_SEED_STRIDE} + i",
-        "eval_seeds": f"held-out: env i starts from seed {EVAL_SEED} + i",
-        "versions": _versions(),
-    }
-    if resume is not None:  # keep the run's own command; list the resumptions after it
-        resolved["resumed_with"] = [*saved.get("resumed_with", []), resolved["command"]]
-        resolved["command"] = saved["command"]
-    write_config(out, resolved)
+    config.versions = _versions()
+    config.interrupted = None
+    config.save(out / CONFIG_FILE)
     start = time.perf_counter()
-    remaining = max(total - model.num_timesteps, 0)
+    remaining = max(config.total_timesteps - model.num_timesteps, 0)
     model.learn(
         total_timesteps=remaining,
         callback=callbacks,
-        progress_bar=not args.no_progress,
+        progress_bar=progress,
         reset_num_timesteps=resume is None,
-        tb_log_name=algo,
+        tb_log_name=config.algo,
     )
     wall = time.perf_counter() - start
-    resolved["wall_time_s"] = round(wall + previous_wall, 1)
-    resolved["timesteps"] = int(model.num_timesteps)
+    config.wall_time_s = round(wall + previous_wall, 1)
+    config.timesteps = int(model.num_timesteps)
     if stop.received is not None:
         checkpoint = save_checkpoint(model, out / "checkpoints")
-        resolved["interrupted"] = {
-            "signal": signal_name(stop.received),
-            "checkpoint": str(checkpoint),
-        }
-        write_config(out, resolved)
+        config.interrupted = {"signal": signal_name(stop.received), "checkpoint": str(checkpoint)}
+        config.save(out / CONFIG_FILE)
         print(
             f"{signal_name(stop.received)}: stopped at {model.num_timesteps} steps; checkpoint "
             f"{checkpoint}; continue with --resume {checkpoint}",
             file=sys.stderr,
         )
         raise SystemExit(128 + stop.received)
-    atomic_write(out / "model.zip", model.save)
-    if config.get("normalize"):
-        atomic_write(out / "vecnormalize.pkl", lambda p: env.save(str(p)))
-    resolved.pop("interrupted", None)
-    write_config(out, resolved)
+    atomic_write(out / MODEL_FILE, model.save)
+    if norm_obs or norm_reward:
+        atomic_write(out / NORMALIZER_FILE, lambda p: env.save(str(p)))
+    config.save(out / CONFIG_FILE)
     print(
         json.dumps(
             {
-                "model": str(out / "model.zip"),
+                "model": str(out / MODEL_FILE),
                 "timesteps": model.num_timesteps,
                 "wall_s": round(wall, 1),
             }
         )
     )
-    return out / "model.zip"
+    return out / MODEL_FILE
+
+
+def resume_config(
+    checkpoint: Path,
+    command: str,
+    *,
+    timesteps: int | None = None,
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
+    checkpoint_freq: int | None = None,
+) -> tuple[TrainConfig, Path]:
+    """The saved config of the run ``checkpoint`` belongs to and that run's folder, to continue
+    it: ``timesteps`` sets a new total, the other settings replace the saved ones where given,
+    and ``command`` is listed under ``resumed_with`` (the run keeps its own command)."""
+    out = checkpoint.parent.parent
+    if not checkpoint.is_file():
+        raise SystemExit(f"error: checkpoint {str(checkpoint)!r} does not exist")
+    checkpoint_steps(checkpoint)
+    if not (out / CONFIG_FILE).is_file():
+        raise SystemExit(f"error: {str(out / 'config.yml')!r} is missing: not a training run")
+    config = TrainConfig.load(out / CONFIG_FILE)
+    if timesteps is not None:
+        config.hyperparams["n_timesteps"] = timesteps
+    for name, value in (
+        ("eval_freq", eval_freq),
+        ("eval_episodes", eval_episodes),
+        ("checkpoint_freq", checkpoint_freq),
+    ):
+        if value is not None:
+            setattr(config, name, value)
+    config.resumed_with.append(command)
+    return config, out
 
 
 def signal_name(signum: int) -> str:
     import signal
 
     return signal.Signals(signum).name
-
-
-def write_config(out: Path, resolved: dict[str, Any]) -> None:
-    from agents.checkpoints import atomic_write
-
-    text = yaml.safe_dump(resolved, sort_keys=False)
-    atomic_write(out / "config.yml", lambda p: p.write_text(text))
 
 
 def checkpoint_steps(path: Path) -> int:
@@ -418,7 +380,7 @@ def _versions() -> dict[str, str]:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="exo-train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument("--algo", choices=tuple(ALGORITHMS), default="ppo")
     p.add_argument("--env", default="exo_env/BowdenForceResidual-v0", help="environment id")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timesteps", type=int, help="override n_timesteps")
@@ -426,21 +388,78 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a hyperparameter")
     p.add_argument("--out", help="output folder (default runs/<algo>_<env>_s<seed>)")
     p.add_argument("--resume", help="checkpoint .zip to continue from")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=8)
     p.add_argument(
-        "--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints"
+        "--eval-freq",
+        type=int,
+        help="env steps between evaluations (default 20000; on --resume the run's own)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        help="episodes per evaluation (default 8; on --resume the run's own)",
+    )
+    p.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        help="env steps between checkpoints (default 50000; on --resume the run's own)",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
+def overrides(items: Sequence[str] | None) -> list[tuple[str, Any]]:
+    """``--set key=value`` arguments as (key, value) pairs, each value parsed as YAML."""
+    pairs = []
+    for item in items or []:
+        if "=" not in item:
+            raise SystemExit(f"error: --set expects key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        pairs.append((key, yaml.safe_load(value)))
+    return pairs
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
-    if args.seed < 0 or args.seed * TRAIN_SEED_STRIDE >= EVAL_SEED:
-        parser().error(f"--seed must be in [0, {EVAL_SEED // TRAIN_SEED_STRIDE}), got {args.seed}")
-    train(args, sys.argv[1:] if argv is None else argv)
+    if args.seed < 0 or args.seed >= SEED_LIMIT:
+        parser().error(f"--seed must be in [0, {SEED_LIMIT}), got {args.seed}")
+    command = " ".join(["python -m agents.train", *(sys.argv[1:] if argv is None else argv)])
+    settings = {
+        k: v
+        for k, v in (
+            ("eval_freq", args.eval_freq),
+            ("eval_episodes", args.eval_episodes),
+            ("checkpoint_freq", args.checkpoint_freq),
+        )
+        if v is not None
+    }
+    try:
+        if args.resume:
+            resume: Path | None = Path(args.resume)
+            config, out = resume_config(resume, command, timesteps=args.timesteps, **settings)
+        else:
+            resume = None
+            config = TrainConfig.resolve(
+                args.algo,
+                args.env,
+                args.seed,
+                overrides(args.set),
+                timesteps=args.timesteps,
+                n_envs=args.n_envs,
+                command=command,
+                **settings,
+            )
+            name = f"{config.algo}_{config.env_id.split('/')[-1]}_s{config.seed}"
+            out = Path(args.out) if args.out else Path("runs") / name
+        train(
+            config,
+            out,
+            resume=resume,
+            threads=args.threads,
+            progress=not args.no_progress,
+        )
+    except ConfigError as err:
+        raise SystemExit(f"error: {err}") from None
 
 
 if __name__ == "__main__":

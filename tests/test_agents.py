@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from agents import config as train_config
 from agents import evaluate, train
 
 ENV = "exo_env/BowdenForceResidual-v0"
@@ -37,6 +38,9 @@ def test_each_algorithm_trains_saves_reloads_and_predicts(tmp_path, algo):
     out = run_train(tmp_path, algo)
     config = yaml.safe_load((out / "config.yml").read_text())
     assert config["algo"] == algo and config["env_id"] == ENV and config["timesteps"] >= 2048
+    assert config["eval_freq"] == 1024 and config["hyperparams"]["n_envs"] == 4
+    # The file is the TrainConfig the command line built, and reads back as it.
+    assert train_config.TrainConfig.load(out / "config.yml").to_dict() == config
     assert (out / "best_model.zip").is_file() and (out / "checkpoints").is_dir()
     policy = evaluate.load_policy(str(out / "model.zip"))
     assert policy.env_id == ENV and policy.label == algo
@@ -52,7 +56,7 @@ def test_zero_initialised_actor_starts_at_the_base_controller(tmp_path):
 
     from exo_env.sb3 import RustVecEnv
 
-    config = train.load_hyperparams("ppo", ENV)
+    config = train_config.load_hyperparams("ppo", ENV)
     config["batch_size"] = 512
     env = train.make_env(ENV, 2, 0, config["env_kwargs"])
     model = train.build_model("ppo", config, env, 0, None)
@@ -84,12 +88,12 @@ def test_bad_cli_arguments_are_usage_errors():
         [sys.executable, "-m", "agents.train", "--algo", "dqn"], capture_output=True, text=True
     )
     assert res.returncode == 2 and "invalid choice" in res.stderr
-    with pytest.raises(SystemExit, match="no entry for env id"):
-        train.load_hyperparams("ppo", "CartPole-v1")
+    with pytest.raises(train_config.ConfigError, match="no entry for env id"):
+        train_config.load_hyperparams("ppo", "CartPole-v1")
 
 
 def test_critic_warmup_holds_the_residual_at_zero():
-    config = train.load_hyperparams("td3", ENV)
+    config = train_config.load_hyperparams("td3", ENV)
     config.update({"critic_warmup": 1000, "learning_starts": 100, "batch_size": 64})
     env = train.make_env(ENV, 2, 0, config["env_kwargs"])
     model = train.build_model("td3", config, env, 0, None)
@@ -105,7 +109,7 @@ def test_critic_warmup_holds_the_residual_at_zero():
         assert (value == actor[key]).all(), key  # the actor did not move while the critic learned
     with pytest.raises(SystemExit, match="off-policy"):
         train.build_model(
-            "ppo", {**train.load_hyperparams("ppo", ENV), "critic_warmup": 10}, env, 0, None
+            "ppo", {**train_config.load_hyperparams("ppo", ENV), "critic_warmup": 10}, env, 0, None
         )
 
 

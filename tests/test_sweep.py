@@ -4,11 +4,14 @@ backend, and malformed sweep files."""
 from __future__ import annotations
 
 import csv
+import json
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("ray")
 
+from agents.config import TrainConfig  # noqa: E402
 from agents.sweep import Sweep, SweepError, main, run_sweep  # noqa: E402
 from exo_bench import Grid, run_benchmark  # noqa: E402
 
@@ -33,6 +36,13 @@ def test_a_two_trial_sweep_writes_its_table_and_best_models_and_resumes(tmp_path
     trials = list(csv.DictReader((out / "trials.csv").open()))
     assert len(trials) == 2 and {t["status"] for t in trials} == {"ok"}
     assert all(float(t["test_rmse"]) > 0 and int(t["timesteps"]) >= 512 for t in trials)
+    # Each trial trained the TrainConfig of its grid point (no command line in between).
+    for t in trials:
+        config = TrainConfig.load(Path(t["run"]) / "config.yml")
+        scale = json.loads(t["overrides"])["env_kwargs.residual_scale"]
+        assert config.env_kwargs == {"randomize": True, "residual_scale": scale}
+        assert (config.n_envs, config.hyperparams["n_steps"], config.eval_freq) == (2, 128, 256)
+        assert config.command == f"exo-sweep (sweep 'tiny', trial {Path(t['run']).name})"
     table = (out / "results.md").read_text()
     assert "residual_scale=0.2" in table and "residual_scale=0.5" in table
     for r in rows:

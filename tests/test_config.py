@@ -1,0 +1,90 @@
+"""The training configuration: one object from the command line and the sweep, saved as the
+run's config.yml and read back by the model loader (existing files included)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from agents import train
+from agents.config import ALGORITHMS, ConfigError, TrainConfig
+from agents.models import PRETRAINED, load_model, pretrained_names
+
+ENV = "exo_env/BowdenForceResidual-v0"
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+def test_shipped_configs_load_and_keep_every_entry(name):
+    path = PRETRAINED / name / "config.yml"
+    saved = yaml.safe_load(path.read_text())
+    config = TrainConfig.load(path)
+    written = config.to_dict()
+    assert {k: written[k] for k in saved} == saved
+    assert [k for k in written if k in saved] == list(saved)  # the file's order
+    assert set(written) - set(saved) == {"eval_freq", "eval_episodes", "checkpoint_freq"}
+    assert TrainConfig.from_dict(written) == config
+
+
+def test_the_command_line_and_a_sweep_trial_build_the_same_config():
+    argv = ["--set", "env_kwargs.residual_scale=0.5", "--set", "n_steps=128"]
+    argv += ["--set", "policy_kwargs={net_arch: [32]}"]
+    from_cli = TrainConfig.resolve(
+        "ppo", ENV, 3, train.overrides(train.parser().parse_args(argv).set), n_envs=2
+    )
+    overrides = {
+        "env_kwargs.residual_scale": 0.5,
+        "n_steps": 128,
+        "policy_kwargs": {"net_arch": [32]},
+    }
+    from_sweep = TrainConfig.resolve("ppo", ENV, 3, overrides, n_envs=2)
+    assert from_cli == from_sweep
+    assert from_cli.env_kwargs == {"randomize": True, "residual_scale": 0.5}
+    assert from_cli.hyperparams["n_steps"] == 128 and from_cli.n_envs == 2
+    assert from_cli.hyperparams["policy_kwargs"] == {"net_arch": [32]}
+
+
+def test_overrides_apply_in_order():
+    overrides = [("env_kwargs.residual_scale", 0.5), ("env_kwargs", {"randomize": False})]
+    config = TrainConfig.resolve("ppo", ENV, overrides=overrides)
+    assert config.env_kwargs == {"randomize": False}
+    overrides.reverse()
+    config = TrainConfig.resolve("ppo", ENV, overrides=overrides)
+    assert config.env_kwargs == {"randomize": False, "residual_scale": 0.5}
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("algo: a2c\nenv_id: x\n", r"unknown algo 'a2c'; allowed: ppo, sac, td3"),
+        ("env_id: x\n", r"is not a training config: missing key\(s\) \['algo'\]"),
+        ("algo: ppo\nenv_id: x\nlearning_rate: 1\n", r"unknown key\(s\) \['learning_rate'\]"),
+        ("- 1\n", "is not a training config: not a mapping"),
+        ("algo: [ppo\n", "is not a training config"),
+    ],
+)
+def test_malformed_configs_are_clear_errors(tmp_path, text, match):
+    path = tmp_path / "config.yml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        TrainConfig.load(path)
+
+
+def test_normalize_setting_is_decoded_once():
+    decode = {"reward": (False, True), "obs": (True, False), True: (True, True)}
+    for value, flags in {**decode, False: (False, False)}.items():
+        config = TrainConfig("ppo", ENV, hyperparams={"normalize": value})
+        assert config.normalize == flags
+    with pytest.raises(ConfigError, match="normalize must be"):
+        _ = TrainConfig("ppo", ENV, hyperparams={"normalize": 1}).normalize
+
+
+def test_the_algorithm_table_drives_the_command_line_and_the_loader():
+    assert train.parser().parse_args(["--algo", "td3"]).algo == "td3"
+    choices = next(a.choices for a in train.parser()._actions if a.dest == "algo")
+    assert tuple(choices) == tuple(ALGORITHMS)
+    for name in pretrained_names():
+        model = load_model(PRETRAINED / name / "model.zip")
+        assert type(model.predictor).__name__ in (ALGORITHMS[model.algo], "_Normalized")
+        assert model.env_id == TrainConfig.load(Path(model.path).parent / "config.yml").env_id
