@@ -195,10 +195,35 @@ def test_shipped_test_set_figures_are_what_the_model_scores(name):
     summary = json.loads((folder / "results.json").read_text())
     config = yaml.safe_load((folder / "config.yml").read_text())
     shipped = next(s for s in summary["seeds"] if s["seed"] == config["seed"])
-    policy = evaluate.load_policy(str(folder / "model.zip"))
-    result = evaluate.evaluate(policy, summary["test_episodes"])
-    assert result["rmse"]["mean"] == pytest.approx(shipped["rmse"]["mean"], rel=1e-9)
+    result = evaluate.evaluate(
+        evaluate.load_policy(str(folder / "model.zip")), summary["test_episodes"]
+    )
+    for metric in ("rmse", "max_error"):
+        for stat in ("mean", "ci95"):
+            assert result[metric][stat] == pytest.approx(shipped[metric][stat], rel=1e-9)
     assert result["safety_terminations"] == shipped["safety_terminations"]
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+def test_shipped_model_card_is_rendered_from_its_results(name):
+    """README.md is the card of results.json and config.yml; its intervals are Student-t."""
+    import json
+    import math
+    from pathlib import Path
+
+    from agents.package import card
+    from exo_bench.metrics import mean_ci
+
+    folder = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / name
+    summary = json.loads((folder / "results.json").read_text())
+    config = train_config.TrainConfig.load(folder / "config.yml")
+    assert (folder / "README.md").read_text() == card(summary, config)
+    over = mean_ci([s["rmse"]["mean"] for s in summary["seeds"]])
+    assert over[0] == summary["rmse_mean_over_seeds"]
+    if len(summary["seeds"]) == 1:
+        assert math.isnan(summary["rmse_ci95_over_seeds"])
+    else:
+        assert over[1] == summary["rmse_ci95_over_seeds"]
 
 
 def test_resume_keeps_the_run_command_and_lists_the_resumption(tmp_path):
