@@ -18,6 +18,7 @@ a policy keeps one controller per environment of a batch and resets the ones who
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -42,17 +43,28 @@ class ControllerPolicy:
     Args:
         preset: one of :data:`PRESETS`.
         dt: the environment's step (control period × action repeat), s.
-        n_preview: number of reference-preview entries in the observation.
+        observation_names: the entries of the observations it reads (an environment's
+            ``observation_names``; by default the default environment's). The core decodes
+            them with the environment's own layout.
         **settings: overrides of the preset's settings (see :func:`preset_settings`).
     """
 
-    def __init__(self, preset: str, dt: float = 1e-3, n_preview: int = 3, **settings: float):
+    def __init__(
+        self,
+        preset: str,
+        dt: float = 1e-3,
+        observation_names: Sequence[str] | None = None,
+        **settings: float,
+    ):
         self.preset = preset
         self.dt = float(dt)
-        self.n_preview = int(n_preview)
-        self._settings = settings
         self._controllers = _core.Controllers(
-            preset, 1, dt=self.dt, n_preview=self.n_preview, **settings
+            preset, 1, dt=self.dt, observation_names=observation_names, **settings
+        )
+        self.observation_names: list[str] = list(
+            observation_names
+            if observation_names is not None
+            else _core.CoreEnv().observation_names
         )
         self._fresh = True
 
@@ -93,11 +105,11 @@ class ControllerPolicy:
         return (actions[0] if single else actions), state
 
     def __repr__(self) -> str:
-        return f"ControllerPolicy({self.preset!r}, dt={self.dt}, n_preview={self.n_preview})"
+        return f"ControllerPolicy({self.preset!r}, dt={self.dt})"
 
 
-def _env_layout(env: Any) -> tuple[float, int]:
-    """The step ``dt`` and preview count of a Gymnasium env, vector env or SB3 VecEnv."""
+def _env_layout(env: Any) -> tuple[float, list[str]]:
+    """The step ``dt`` and observation names of a Gymnasium env, vector env or SB3 VecEnv."""
     if hasattr(env, "get_attr"):  # SB3 VecEnv
         dt = env.get_attr("dt", [0])[0]
         names = env.get_attr("observation_names", [0])[0]
@@ -107,18 +119,18 @@ def _env_layout(env: Any) -> tuple[float, int]:
             base = env.envs[0].unwrapped  # gymnasium SyncVectorEnv
         dt = base.dt
         names = base.observation_names
-    n_preview = sum(name.startswith("force_ref_preview_") for name in names)
-    return float(dt), n_preview
+    return float(dt), list(names)
 
 
 def make_policy(name: str, env: Any = None, **overrides: float) -> ControllerPolicy:
     """The controller preset ``name`` as a policy.
 
-    With ``env`` (a BowdenForce environment, a vector of them or an SB3 VecEnv) the controller
-    runs at its step and reads its observation layout; without, at 1 ms with three previews.
+    With ``env`` (a BowdenForce environment, a vector of them or an SB3 VecEnv, with any
+    observation options) the controller runs at its step and reads its observation layout;
+    without, at 1 ms on the default environment's layout.
     ``overrides`` change the preset's settings; an unknown name or setting raises ``ValueError``.
     """
     if env is None:
         return ControllerPolicy(name, **overrides)
-    dt, n_preview = _env_layout(env)
-    return ControllerPolicy(name, dt=dt, n_preview=n_preview, **overrides)
+    dt, names = _env_layout(env)
+    return ControllerPolicy(name, dt=dt, observation_names=names, **overrides)

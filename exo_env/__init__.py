@@ -17,7 +17,9 @@ from gymnasium.envs.registration import register, registry
 from exo_env._core import (
     RATED_SPEED,
     CoreEnv,
+    env_specs,
     identify_velocity_loop,
+    observation_specs,
     param_specs,
     training_ranges,
 )
@@ -32,7 +34,9 @@ __all__ = [
     "BowdenForceResidualEnv",
     "BowdenForceVectorEnv",
     "CoreEnv",
+    "env_specs",
     "identify_velocity_loop",
+    "observation_specs",
     "param_specs",
     "read_profile_csv",
     "training_ranges",

@@ -12,8 +12,9 @@ __all__ = [
     "Controllers",
     "CoreEnv",
     "__version__",
-    "defaults",
+    "env_specs",
     "identify_velocity_loop",
+    "observation_specs",
     "param_specs",
     "place_poles",
     "preset_names",
@@ -29,26 +30,7 @@ __version__: str
 
 @final
 class CoreEnv:
-    def __new__(
-        cls,
-        *,
-        params: Mapping[str, float] | None = None,
-        randomize: bool | Mapping[str, Any] | None = None,
-        reference: str | Mapping[str, Any] | None = None,
-        control_dt: float = 1e-3,
-        physics_substeps: int = 10,
-        episode_seconds: float | None = None,
-        action_repeat: int = 1,
-        force_scale: float = 100.0,
-        error_weight: float = 1.0,
-        rate_weight: float = 0.01,
-        safety_force: float = 300.0,
-        termination_penalty: float = 100.0,
-        preview: Sequence[float] | None = None,
-        observe_travel: bool = False,
-        pretension: bool | Mapping[str, float] | None = None,
-        residual: Mapping[str, Any] | None = None,
-    ) -> CoreEnv: ...
+    def __new__(cls, *, residual: bool = False, **options: Any) -> CoreEnv: ...
     def reset(
         self, seed: int | None = None, params: Mapping[str, float] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
@@ -74,18 +56,26 @@ class CoreEnv:
     @property
     def params(self) -> dict[str, float]: ...
     @property
+    def residual_settings(self) -> dict[str, Any] | None: ...
+    @property
     def base_command(self) -> float: ...
     @property
     def steps(self) -> int: ...
 
 def param_specs() -> list[dict[str, Any]]: ...
 def training_ranges() -> dict[str, tuple[float, float, str]]: ...
-def defaults() -> dict[str, Any]: ...
+def env_specs() -> list[dict[str, Any]]: ...
+def observation_specs() -> list[dict[str, Any]]: ...
 
 @final
 class Controllers:
     def __new__(
-        cls, preset: str, n: int = 1, dt: float = 1e-3, n_preview: int = 3, **settings: float
+        cls,
+        preset: str,
+        n: int = 1,
+        dt: float = 1e-3,
+        observation_names: Sequence[str] | None = None,
+        **settings: float,
     ) -> Controllers: ...
     def resize(self, n: int) -> None: ...
     def reset(self, mask: npt.NDArray[np.bool_] | None = None) -> None: ...

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
@@ -12,7 +13,8 @@ from gymnasium import spaces
 from exo_env import _core
 from exo_env.references import load_reference
 
-_DEFAULTS = _core.defaults()
+#: Every keyword of the environments, declared once in the core (``exo_env.env_specs()``).
+ENV_SPECS: tuple[dict[str, Any], ...] = tuple(_core.env_specs())
 
 #: Bound of the observation Box for every entry but the gait phase (which lies in [-1, 1]).
 OBSERVATION_BOUND = 1.0e6
@@ -40,22 +42,12 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box(-1e6, 1e6, (10 + len(preview) + observe_travel,), float32)`` (the phase entries in
-    [-1, 1]), each entry
-    a physical quantity divided by a fixed scale (``env.unwrapped.observation_scales``), named in
-    ``env.unwrapped.observation_names``:
+    ``Box(-1e6, 1e6, (dim,), float32)`` (the phase entries in [-1, 1]) with one entry per row
+    below that the options select, each a physical quantity divided by a fixed scale
+    (``env.unwrapped.observation_scales``), named in ``env.unwrapped.observation_names``
+    (``exo_env.observation_specs()`` lists the declaration):
 
-    | entry | quantity | scale |
-    |---|---|---|
-    | ``force_measured`` | force sensor reading (N) | 100 |
-    | ``force_ref`` | reference force (N) | 100 |
-    | ``force_ref_d1..d3`` | its 1st–3rd time derivatives | 2e3, 1e5, 5e6 |
-    | ``force_ref_preview_<h>ms`` | reference ``h`` ahead, one per ``preview`` horizon | 100 |
-    | ``tracking_error`` | reference minus reading (N) | 100 |
-    | ``speed_measured`` | encoder speed at the output shaft (rad/s) | 26.18 |
-    | ``command`` | servo command applied in the last period (rad/s) | 26.18 |
-    | ``travel`` | with ``observe_travel``: encoder output-shaft angle since pre-tension (rad) | 1 |
-    | ``phase_sin``, ``phase_cos`` | gait phase ``2π t / period`` | 1 |
+    OBSERVATION_TABLE
 
     ## Rewards
 
@@ -77,18 +69,13 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
 
-    - ``params``: dict of physical parameters (``exo_env.param_specs()`` lists them).
-    - ``randomize``: ``False``, ``True`` (the training ranges, ``exo_env.training_ranges()``),
-      or a dict ``name -> (low, high[, "uniform" | "log_uniform"])``.
-    - ``reference``: ``"knee"``, ``"hip"``, ``"ankle"``, ``"sweep"``, ``"step"``,
-      ``"multisine"``, ``"constant"``, or a dict with ``name`` and the profile's options;
-      ``{"name": "csv", "path": ...}`` loads a user profile (columns ``time,force``).
-    - ``control_dt`` (1e-3 s), ``physics_substeps`` (10), ``episode_seconds``,
-      ``action_repeat`` (1), ``force_scale`` (100 N), ``error_weight`` (1), ``rate_weight``
-      (0.01), ``safety_force`` (300 N), ``termination_penalty`` (100), ``preview`` horizons
-      in s ((0.01, 0.05, 0.1)), ``observe_travel`` (False; with the force reading the travel
-      tells the episode's stiffness), ``pretension`` (``True``, ``False`` or a dict with
-      ``force``, ``speed_rpm``, ``timeout``), ``render_mode`` (``None`` or ``"rgb_array"``).
+    Keyword-only; each is declared once in the core (``exo_env.env_specs()`` lists type,
+    default, range, unit and meaning), and a bad value raises ``ValueError`` naming it:
+
+    ARGUMENTS
+
+    ``render_mode``: ``None`` or ``"rgb_array"``. A ``reference`` dict ``{"name": "csv",
+    "path": ...}`` loads a user profile (columns ``time,force``).
 
     ``reset(options={"params": {...}})`` fixes parameters for that episode (after randomisation).
 
@@ -99,59 +86,17 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
     _ID = "BowdenForce-v0"
-    _KEYWORDS: tuple[str, ...] = ()
+    #: The option groups of ``ENV_SPECS`` this environment takes.
+    _GROUPS: tuple[str, ...] = ("env",)
 
-    def __init__(
-        self,
-        *,
-        params: Mapping[str, float] | None = None,
-        randomize: bool | Mapping[str, Any] = False,
-        reference: str | Mapping[str, Any] = "knee",
-        control_dt: float = _DEFAULTS["control_dt"],
-        physics_substeps: int = _DEFAULTS["physics_substeps"],
-        episode_seconds: float | None = None,
-        action_repeat: int = _DEFAULTS["action_repeat"],
-        force_scale: float = _DEFAULTS["force_scale"],
-        error_weight: float = _DEFAULTS["error_weight"],
-        rate_weight: float = _DEFAULTS["rate_weight"],
-        safety_force: float = _DEFAULTS["safety_force"],
-        termination_penalty: float = _DEFAULTS["termination_penalty"],
-        preview: Sequence[float] = tuple(_DEFAULTS["preview"]),
-        observe_travel: bool = False,
-        pretension: bool | Mapping[str, float] = True,
-        render_mode: str | None = None,
-        _residual: dict[str, Any] | None = None,
-        **unknown: Any,
-    ) -> None:
-        if unknown:
-            raise ValueError(
-                f"unknown keyword argument(s) {sorted(unknown)} for {self._ID}; allowed: "
-                + ", ".join(self._KEYWORDS)
-            )
+    def __init__(self, *, render_mode: str | None = None, **options: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
             )
-        self._core = _core.CoreEnv(
-            params=params,
-            randomize=randomize,
-            reference=load_reference(reference),
-            control_dt=_float("control_dt", control_dt),
-            physics_substeps=_int("physics_substeps", physics_substeps),
-            episode_seconds=None
-            if episode_seconds is None
-            else _float("episode_seconds", episode_seconds),
-            action_repeat=_int("action_repeat", action_repeat),
-            force_scale=_float("force_scale", force_scale),
-            error_weight=_float("error_weight", error_weight),
-            rate_weight=_float("rate_weight", rate_weight),
-            safety_force=_float("safety_force", safety_force),
-            termination_penalty=_float("termination_penalty", termination_penalty),
-            preview=list(preview),
-            observe_travel=_bool("observe_travel", observe_travel),
-            pretension=pretension,
-            residual=_residual,
-        )
+        if "reference" in options:
+            options["reference"] = load_reference(options["reference"])
+        self._core = _core.CoreEnv(residual="residual" in self._GROUPS, **options)
         self.render_mode = render_mode
         self.observation_names: list[str] = list(self._core.observation_names)
         self.observation_scales = np.asarray(self._core.observation_scales, dtype=np.float64)
@@ -236,29 +181,6 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._core.reference_values(np.ascontiguousarray(times, dtype=np.float64))
 
 
-_KEYWORDS = (
-    "params",
-    "randomize",
-    "reference",
-    "control_dt",
-    "physics_substeps",
-    "episode_seconds",
-    "action_repeat",
-    "force_scale",
-    "error_weight",
-    "rate_weight",
-    "safety_force",
-    "termination_penalty",
-    "preview",
-    "observe_travel",
-    "pretension",
-    "render_mode",
-)
-
-
-BowdenForceEnv._KEYWORDS = _KEYWORDS
-
-
 class BowdenForceResidualEnv(BowdenForceEnv):
     """Residual force tracking: the agent adds a correction to a classical controller.
 
@@ -282,9 +204,9 @@ class BowdenForceResidualEnv(BowdenForceEnv):
 
     ## Arguments
 
-    Those of ``BowdenForce-v0``, and ``base`` (preset name, ``"dob_ffpd"``), ``base_settings``
-    (dict of the preset's settings), ``residual_scale`` (α, 0.2), ``observe_base`` (True),
-    ``clip_command`` (True: the summed command is clipped to the servo's command range).
+    Those of ``BowdenForce-v0``, and:
+
+    ARGUMENTS
 
     ## Version History
 
@@ -292,29 +214,14 @@ class BowdenForceResidualEnv(BowdenForceEnv):
     """
 
     _ID = "BowdenForceResidual-v0"
+    _GROUPS = ("env", "residual")
 
-    def __init__(
-        self,
-        *,
-        base: str = "dob_ffpd",
-        base_settings: Mapping[str, float] | None = None,
-        residual_scale: float = 0.2,
-        observe_base: bool = True,
-        clip_command: bool = True,
-        **kwargs: Any,
-    ) -> None:
-        _bool("observe_base", observe_base)
-        _bool("clip_command", clip_command)
-        residual = {
-            "base": base,
-            "settings": dict(base_settings or {}),
-            "scale": _float("residual_scale", residual_scale),
-            "observe_base": observe_base,
-            "clip": clip_command,
-        }
-        super().__init__(_residual=residual, **kwargs)
-        self.base = base
-        self.residual_scale = float(residual_scale)
+    def __init__(self, *, render_mode: str | None = None, **options: Any) -> None:
+        super().__init__(render_mode=render_mode, **options)
+        settings = self._core.residual_settings
+        assert settings is not None, "a residual environment has residual settings"
+        self.base: str = settings["base"]
+        self.residual_scale: float = settings["residual_scale"]
 
     @property
     def base_command(self) -> float:
@@ -322,14 +229,60 @@ class BowdenForceResidualEnv(BowdenForceEnv):
         return float(self._core.base_command)
 
 
-BowdenForceResidualEnv._KEYWORDS = (
-    *_KEYWORDS,
-    "base",
-    "base_settings",
-    "residual_scale",
-    "observe_base",
-    "clip_command",
-)
+def _signature(cls: type[BowdenForceEnv]) -> inspect.Signature:
+    """The keyword-only signature of ``cls`` from the specs of its option groups."""
+    parameters = [
+        inspect.Parameter(spec["name"], inspect.Parameter.KEYWORD_ONLY, default=spec["default"])
+        for spec in ENV_SPECS
+        if spec["group"] in cls._GROUPS
+    ]
+    parameters.append(
+        inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None)
+    )
+    return inspect.Signature(
+        [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *parameters],
+        return_annotation=None,
+    )
+
+
+def _observation_table() -> str:
+    """The docstring's table of observation entries, from the core's declaration."""
+    rows = ["| entry | quantity | scale |", "|---|---|---|"]
+    for spec in _core.observation_specs():
+        name = f"``{spec['name']}``"
+        when = {
+            "per_preview": ", one per ``preview`` horizon",
+            "travel": ", with ``observe_travel``",
+            "base": ", residual environments with ``observe_base``",
+        }.get(spec["presence"], "")
+        if spec["presence"] == "per_preview":
+            name = f"``{spec['name']}<ms>ms``"
+        rows.append(f"| {name} | {spec['doc']} ({spec['unit']}){when} | {spec['scale']:.4g} |")
+    return "\n    ".join(rows)
+
+
+def _arguments(groups: Sequence[str]) -> str:
+    """The docstring's list of arguments, from the specs."""
+    lines = []
+    for spec in ENV_SPECS:
+        if spec["group"] not in groups:
+            continue
+        bounds = ""
+        if spec["min"] is not None and spec["max"] is not None:
+            bounds = f", in [{spec['min']:g}, {spec['max']:g}]"
+        unit = f" {spec['unit']}" if spec["unit"] not in ("", "-") else ""
+        lines.append(
+            f"- ``{spec['name']}`` ({spec['type']}, default ``{spec['default']!r}``"
+            f"{bounds}{unit}): {spec['doc']}"
+        )
+    return "\n    ".join(lines)
+
+
+for _cls in (BowdenForceEnv, BowdenForceResidualEnv):
+    _cls.__init__.__signature__ = _signature(_cls)  # type: ignore[attr-defined]
+    if _cls.__doc__ is not None:
+        _cls.__doc__ = _cls.__doc__.replace("ARGUMENTS", _arguments(_cls._GROUPS[-1:]))
+        _cls.__doc__ = _cls.__doc__.replace("OBSERVATION_TABLE", _observation_table())
 
 
 def check_seed(seed: Any, name: str = "seed") -> None:
@@ -340,24 +293,6 @@ def check_seed(seed: Any, name: str = "seed") -> None:
         raise ValueError(f"{name} must be an integer in [0, 2**64) or None, got {seed!r}")
     if not 0 <= int(seed) < 2**64:
         raise ValueError(f"{name} = {int(seed)} is out of range: allowed 0 <= {name} < 2**64")
-
-
-def _bool(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a bool, got {value!r}")
-    return bool(value)
-
-
-def _float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {type(value).__name__}")
-    return float(value)
-
-
-def _int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    return int(value)
 
 
 def render_force_plot(history: Mapping[str, Sequence[float]]) -> np.ndarray:

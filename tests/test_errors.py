@@ -294,7 +294,7 @@ CASES = [
         "stiffness=1e4",
         lambda: BowdenForceEnv(stiffness=1e4),
         ValueError,
-        r"unknown keyword argument\(s\) \['stiffness'\] for BowdenForce-v0; allowed: params",
+        r"unknown environment option `stiffness`; allowed: params, randomize, reference",
     ),
     Case(
         "keyword-type",

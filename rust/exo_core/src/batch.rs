@@ -15,7 +15,7 @@ use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::env::{EnvConfig, ForceEnv, StepInfo};
+use crate::env::{ForceEnv, IntoValidConfig, StepInfo};
 use crate::error::{check_range, Error, Result};
 use crate::plant::{Plant, LANES};
 
@@ -51,9 +51,9 @@ fn check_count(n: usize) -> Result<()> {
 
 impl BatchEnv {
     /// `n` environments of `config` (call [`BatchEnv::reset`] before stepping).
-    pub fn new(config: EnvConfig, n: usize) -> Result<Self> {
+    pub fn new(config: impl IntoValidConfig, n: usize) -> Result<Self> {
         check_count(n)?;
-        let config = std::sync::Arc::new(config);
+        let config = config.into_valid()?;
         let envs = (0..n)
             .map(|_| ForceEnv::shared(config.clone()))
             .collect::<Result<Vec<_>>>()?;
@@ -67,7 +67,11 @@ impl BatchEnv {
 
     /// One environment per configuration, for evaluating a policy on many conditions at once
     /// (every configuration must give observations of the same length).
-    pub fn from_configs(configs: Vec<EnvConfig>) -> Result<Self> {
+    pub fn from_configs<C: IntoValidConfig>(configs: Vec<C>) -> Result<Self> {
+        let configs = configs
+            .into_iter()
+            .map(IntoValidConfig::into_valid)
+            .collect::<Result<Vec<_>>>()?;
         let n = configs.len();
         check_count(n)?;
         let dim = configs[0].observation_dim();
@@ -82,7 +86,7 @@ impl BatchEnv {
         }
         let envs = configs
             .into_iter()
-            .map(ForceEnv::new)
+            .map(ForceEnv::shared)
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
             envs,
@@ -471,6 +475,7 @@ fn step_group(
 mod tests {
     use super::*;
     use crate::randomize::Randomization;
+    use crate::EnvConfig;
 
     fn config() -> EnvConfig {
         EnvConfig {
@@ -653,7 +658,7 @@ mod tests {
         other.preview = vec![0.01];
         let err = BatchEnv::from_configs(vec![config(), other]).unwrap_err();
         assert!(err.to_string().contains("configs[1]"), "{err}");
-        assert!(BatchEnv::from_configs(Vec::new()).is_err());
+        assert!(BatchEnv::from_configs(Vec::<EnvConfig>::new()).is_err());
         let mut hip = config();
         hip.reference = crate::env::ReferenceSpec::Fixed(crate::reference::Reference::hip());
         assert_eq!(

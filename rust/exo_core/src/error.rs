@@ -20,6 +20,13 @@ pub enum Error {
     /// A non-integer value for an integer quantity.
     #[error("{name} must be a whole number, got {value}")]
     NotInteger { name: String, value: f64 },
+    /// A value of the wrong type (`expected` in words, `got` the type's name).
+    #[error("{name} must be {expected}, got {got}")]
+    WrongType {
+        name: String,
+        expected: String,
+        got: &'static str,
+    },
     /// A name that is not one of the known ones (parameter, reference, option).
     #[error("unknown {kind} `{name}`; allowed: {allowed}")]
     Unknown {

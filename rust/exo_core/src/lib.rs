@@ -23,6 +23,8 @@ pub mod delay;
 pub mod env;
 pub mod error;
 pub mod identify;
+pub mod observation;
+pub mod options;
 pub mod params;
 pub mod plant;
 pub mod randomize;
@@ -44,7 +46,7 @@ pub(crate) fn clamp(value: f64, min: f64, max: f64) -> f64 {
     }
 }
 
-pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome};
+pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome, ValidConfig};
 pub use error::{Error, Result};
 pub use params::{PlantParams, PARAM_SPECS};
 pub use randomize::{Distribution, Randomization, Range};

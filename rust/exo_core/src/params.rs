@@ -10,6 +10,7 @@
 //! paper does not publish (the HT-02's inertia, peak torque, encoder).
 
 use crate::error::{check_integer, check_range, Error, Result};
+use crate::options::{Bounds, OptionValue, Value};
 
 /// Name, default, allowed range and unit of one parameter.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,6 +215,54 @@ impl PlantParams {
     /// Pre-sliding stiffness σ₀ (N/m).
     pub fn sigma0(&self) -> f64 {
         self.presliding_ratio * self.k1()
+    }
+}
+
+/// `(index, value)` pairs from a dict of parameter names to numbers (each checked against its
+/// range; the constraints between parameters are checked on the whole set).
+pub fn overrides(name: &str, value: &Value) -> Result<Vec<(usize, f64)>> {
+    if value.is_none() {
+        return Ok(Vec::new());
+    }
+    value
+        .map(name)?
+        .iter()
+        .map(|(k, v)| {
+            let index = param_index(k)?;
+            Ok((
+                index,
+                check_param(index, v.number(&format!("{name}['{k}']"))?)?,
+            ))
+        })
+        .collect()
+}
+
+/// `params`: `None` (the defaults) or a dict of names to values applied to the defaults.
+impl OptionValue for PlantParams {
+    const KIND: &'static str = "dict[str, float] | None";
+
+    fn from_value(name: &str, value: &Value) -> Result<Self> {
+        let mut p = Self::default();
+        for (index, v) in overrides(name, value)? {
+            p.set_index(index, v)?;
+        }
+        Ok(p)
+    }
+
+    fn check(&self, _name: &str, _bounds: &Bounds) -> Result<()> {
+        self.validate()
+    }
+
+    fn to_value(&self) -> Value {
+        if *self == Self::default() {
+            return Value::None;
+        }
+        Value::Map(
+            self.to_pairs()
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), Value::Float(v)))
+                .collect(),
+        )
     }
 }
 

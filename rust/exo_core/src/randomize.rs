@@ -8,6 +8,7 @@
 use rand::RngExt;
 
 use crate::error::{check_range, Error, Result};
+use crate::options::{check_keys, entry, wrong_type, Bounds, OptionValue, Value};
 use crate::params::{param_index, PlantParams, PARAM_SPECS};
 
 /// How a range is sampled.
@@ -207,6 +208,99 @@ impl Randomization {
         }
         params.validate()?;
         Ok(params)
+    }
+}
+
+/// `randomize`: `False` or `None` (none), `True` (the training ranges), or a dict mapping
+/// parameter names to `(low, high)`, `(low, high, "uniform" | "log_uniform")` or
+/// `{"low", "high", "dist"}`.
+impl OptionValue for Randomization {
+    const KIND: &'static str = "bool | dict";
+
+    fn from_value(name: &str, value: &Value) -> Result<Self> {
+        let ranges = match value {
+            Value::None | Value::Bool(false) => return Ok(Self::none()),
+            Value::Bool(true) => return Ok(Self::training()),
+            Value::Map(m) => m,
+            other => return Err(wrong_type(name, "a bool or a dict", other)),
+        };
+        let mut out = Vec::with_capacity(ranges.len());
+        for (k, v) in ranges {
+            let label = format!("{name}['{k}']");
+            let dist = |v: &Value, label: &str| Distribution::parse(v.string(label)?);
+            let (low, high, dist) = match v {
+                Value::Map(spec) => {
+                    check_keys(spec, "randomisation key", &["low", "high", "dist"])?;
+                    let get = |key: &str| {
+                        entry(spec, key)
+                            .ok_or_else(|| Error::invalid(label.clone(), format!("needs `{key}`")))
+                    };
+                    let low = get("low")?.number(&format!("{label}['low']"))?;
+                    let high = get("high")?.number(&format!("{label}['high']"))?;
+                    let d = match entry(spec, "dist") {
+                        Some(d) => dist(d, &format!("{label}['dist']"))?,
+                        None => Distribution::Uniform,
+                    };
+                    (low, high, d)
+                }
+                Value::List(items) if (2..=3).contains(&items.len()) => {
+                    let d = match items.get(2) {
+                        Some(d) => dist(d, &format!("{label}[2] (the distribution)"))?,
+                        None => Distribution::Uniform,
+                    };
+                    (
+                        items[0].number(&format!("{label}[0]"))?,
+                        items[1].number(&format!("{label}[1]"))?,
+                        d,
+                    )
+                }
+                Value::List(items) => {
+                    return Err(Error::invalid(
+                        label,
+                        format!(
+                            "must be (low, high) or (low, high, dist), got {} items",
+                            items.len()
+                        ),
+                    ))
+                }
+                other => {
+                    return Err(wrong_type(
+                        &label,
+                        "(low, high), (low, high, dist) or a dict",
+                        other,
+                    ))
+                }
+            };
+            out.push(Range::new(k, low, high, dist)?);
+        }
+        Self::new(out)
+    }
+
+    fn check(&self, _name: &str, _bounds: &Bounds) -> Result<()> {
+        // Ranges are checked when built.
+        Ok(())
+    }
+
+    fn to_value(&self) -> Value {
+        if self.is_empty() {
+            return Value::Bool(false);
+        }
+        if *self == Self::training() {
+            return Value::Bool(true);
+        }
+        Value::Map(
+            self.ranges
+                .iter()
+                .map(|r| {
+                    let bounds = vec![
+                        Value::Float(r.low),
+                        Value::Float(r.high),
+                        Value::Str(r.dist.name().into()),
+                    ];
+                    (r.name().to_string(), Value::List(bounds))
+                })
+                .collect(),
+        )
     }
 }
 

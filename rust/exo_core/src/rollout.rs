@@ -1,7 +1,7 @@
 //! Closed-loop runs of a [`Controller`] on a [`ForceEnv`], recording a trace.
 
-use crate::control::{Controller, Measurement};
-use crate::env::{EnvConfig, ForceEnv, StepInfo};
+use crate::control::Controller;
+use crate::env::{ForceEnv, IntoValidConfig, StepInfo};
 use crate::error::Result;
 
 /// Per-step record of one episode (one entry per agent step, plus the reset state first).
@@ -36,18 +36,18 @@ impl Trace {
 
 /// Runs one full episode of `config` under `controller` from reset with `seed`.
 pub fn run_episode(
-    config: &EnvConfig,
+    config: impl IntoValidConfig,
     controller: &mut dyn Controller,
     seed: u64,
 ) -> Result<Trace> {
-    let mut env = ForceEnv::new(config.clone())?;
-    let mut obs = vec![0.0f32; config.observation_dim()];
+    let mut env = ForceEnv::new(config)?;
+    let mut obs = vec![0.0f32; env.layout().dim()];
     env.reset(Some(seed), &[], &mut obs)?;
     controller.reset();
     let mut trace = Trace::default();
     trace.push(env.info(), env.plant().output_angle());
     loop {
-        let m = Measurement::from_observation(&obs, config);
+        let m = env.layout().decode(&obs);
         let action = controller.action(&m);
         let out = env.step(action, &mut obs)?;
         trace.reward += out.reward;

@@ -238,7 +238,6 @@ fn presets_track_the_nominal_knee_in_the_papers_order() {
 
 #[test]
 fn zero_residual_reproduces_the_base_policy_bit_for_bit() {
-    use exo_core::control::ObservationLayout;
     use exo_core::env::{ForceEnv, Residual};
     use exo_core::randomize::Randomization;
     let mut plain = EnvConfig::default();
@@ -251,7 +250,7 @@ fn zero_residual_reproduces_the_base_policy_bit_for_bit() {
     let mut a = ForceEnv::new(plain.clone()).unwrap();
     let mut b = ForceEnv::new(residual.clone()).unwrap();
     let mut policy = exo_core::control::preset::build("dob_ffpd", plain.control_dt, &[]).unwrap();
-    let layout = ObservationLayout::new(&plain);
+    let layout = plain.observation_layout();
     let (mut oa, mut ob) = (
         vec![0.0f32; plain.observation_dim()],
         vec![0.0f32; residual.observation_dim()],

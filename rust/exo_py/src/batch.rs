@@ -42,7 +42,7 @@ impl BatchCore {
     #[new]
     fn new(num_envs: usize, template: PyRef<'_, CoreEnv>) -> PyResult<Self> {
         Ok(Self {
-            batch: BatchEnv::new(template.config().clone(), num_envs).map_err(to_py)?,
+            batch: BatchEnv::new(template.config(), num_envs).map_err(to_py)?,
             guard: Guard::default(),
         })
     }
@@ -51,7 +51,7 @@ impl BatchCore {
     /// of the same length).
     #[staticmethod]
     fn from_templates(templates: Vec<PyRef<'_, CoreEnv>>) -> PyResult<Self> {
-        let configs = templates.iter().map(|t| t.config().clone()).collect();
+        let configs: Vec<_> = templates.iter().map(|t| t.config().clone()).collect();
         Ok(Self {
             batch: BatchEnv::from_configs(configs).map_err(to_py)?,
             guard: Guard::default(),

@@ -4,6 +4,7 @@ use exo_core::control::dob::{robust_stability as dob_robust_stability, DobSettin
 use exo_core::control::ffpd::place_poles as ffpd_place_poles;
 use exo_core::control::preset::{self, PRESETS};
 use exo_core::control::{Controller, NominalModel, ObservationLayout};
+use exo_core::env::EnvConfig;
 use exo_core::identify::{identify_velocity_loop as identify, IdentifySettings};
 use nalgebra::Complex;
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -25,23 +26,28 @@ pub struct Controllers {
 
 #[pymethods]
 impl Controllers {
-    /// `n` controllers of `preset` at sample time `dt` (s) for observations with `n_preview`
-    /// preview entries; `settings` override the preset's defaults.
+    /// `n` controllers of `preset` at sample time `dt` (s) reading observations whose entries
+    /// are `observation_names` (an environment's; by default the default environment's);
+    /// `settings` override the preset's defaults.
     #[new]
-    #[pyo3(signature = (preset, n = 1, dt = 1e-3, n_preview = 3, **settings))]
+    #[pyo3(signature = (preset, n = 1, dt = 1e-3, observation_names = None, **settings))]
     fn new(
         preset: &str,
         n: usize,
         dt: f64,
-        n_preview: usize,
+        observation_names: Option<Vec<String>>,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let settings = settings_list(settings)?;
+        let layout = match observation_names {
+            Some(names) => ObservationLayout::from_names(&names).map_err(to_py)?,
+            None => EnvConfig::default().observation_layout(),
+        };
         let mut c = Self {
             preset: preset.to_string(),
             settings,
             dt,
-            layout: ObservationLayout::with_preview(n_preview),
+            layout,
             items: Vec::new(),
         };
         c.resize(n)?;
@@ -94,22 +100,23 @@ impl Controllers {
         obs: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let shape = obs.shape();
-        if shape[0] != self.items.len() || shape[1] != self.layout.dim {
+        let dim = self.layout.dim();
+        if shape[0] != self.items.len() || shape[1] != dim {
             return Err(PyValueError::new_err(format!(
                 "observations must have shape ({}, {}), got ({}, {})",
                 self.items.len(),
-                self.layout.dim,
+                dim,
                 shape[0],
                 shape[1]
             )));
         }
         let data = obs.as_slice()?;
-        let layout = self.layout;
+        let layout = &self.layout;
         let items = &mut self.items;
         let actions: Vec<f32> = py.detach(|| {
             items
                 .iter_mut()
-                .zip(data.chunks_exact(layout.dim))
+                .zip(data.chunks_exact(dim))
                 .map(|(c, o)| c.action(&layout.decode(o)) as f32)
                 .collect()
         });

@@ -6,7 +6,11 @@
 mod convert;
 
 use exo_core::control::preset;
-use exo_core::env::{EnvConfig, ForceEnv, StepInfo, RATED_SPEED};
+use exo_core::env::{
+    env_specs as core_env_specs, EnvConfig, ForceEnv, OptionGroup, StepInfo, ValidConfig,
+};
+use exo_core::observation::{ENTRIES, RATED_SPEED};
+use exo_core::options::{OptionValue, Value};
 use exo_core::params::{PlantParams, PARAM_SPECS};
 use exo_core::randomize::Randomization;
 use exo_core::rollout::run_episode;
@@ -15,7 +19,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use convert::{number, settings_list, to_py, EnvKwargs};
+use convert::{number, settings_list, to_py};
 
 mod batch;
 mod controllers;
@@ -56,74 +60,23 @@ pub(crate) struct CoreEnv {
 }
 
 impl CoreEnv {
-    pub(crate) fn config(&self) -> &EnvConfig {
+    pub(crate) fn config(&self) -> &ValidConfig {
         self.env.config()
     }
 }
 
 #[pymethods]
 impl CoreEnv {
+    /// An environment of the keyword options listed by `env_specs()` (the residual group's
+    /// too, with `residual=True`).
     #[new]
-    #[pyo3(signature = (
-        *,
-        params = None,
-        randomize = None,
-        reference = None,
-        control_dt = 1.0e-3,
-        physics_substeps = 10,
-        episode_seconds = None,
-        action_repeat = 1,
-        force_scale = 100.0,
-        error_weight = 1.0,
-        rate_weight = 0.01,
-        safety_force = 300.0,
-        termination_penalty = 100.0,
-        preview = None,
-        observe_travel = false,
-        pretension = None,
-        residual = None,
-    ))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        params: Option<&Bound<'_, PyAny>>,
-        randomize: Option<&Bound<'_, PyAny>>,
-        reference: Option<&Bound<'_, PyAny>>,
-        control_dt: f64,
-        physics_substeps: i64,
-        episode_seconds: Option<f64>,
-        action_repeat: i64,
-        force_scale: f64,
-        error_weight: f64,
-        rate_weight: f64,
-        safety_force: f64,
-        termination_penalty: f64,
-        preview: Option<&Bound<'_, PyAny>>,
-        observe_travel: bool,
-        pretension: Option<&Bound<'_, PyAny>>,
-        residual: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let config = EnvKwargs {
-            params,
-            randomize,
-            reference,
-            control_dt,
-            physics_substeps,
-            episode_seconds,
-            action_repeat,
-            force_scale,
-            error_weight,
-            rate_weight,
-            safety_force,
-            termination_penalty,
-            preview,
-            observe_travel,
-            pretension,
-            residual,
-        }
-        .build()?;
+    #[pyo3(signature = (*, residual = false, **options))]
+    fn new(residual: bool, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let config =
+            EnvConfig::from_keywords(&convert::keywords(options)?, residual).map_err(to_py)?;
         let obs = vec![0.0; config.observation_dim()];
         Ok(Self {
-            env: ForceEnv::new(config).map_err(to_py)?,
+            env: ForceEnv::shared(config).map_err(to_py)?,
             obs,
             guard: guard::Guard::default(),
         })
@@ -197,7 +150,7 @@ impl CoreEnv {
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let config = self.env.config().clone();
-        let dt = config.control_dt * config.action_repeat as f64;
+        let dt = config.step_seconds();
         let mut ctrl = preset::build(controller, dt, &settings_list(settings)?).map_err(to_py)?;
         let outcome = py.detach(|| guard::run(false, || run_episode(&config, ctrl.as_mut(), seed)));
         let trace = guard::finish(&mut guard::Guard::default(), "rollout", outcome)?;
@@ -280,21 +233,34 @@ impl CoreEnv {
     /// Seconds of simulated time per agent step.
     #[getter]
     fn step_seconds(&self) -> f64 {
-        let c = self.env.config();
-        c.control_dt * c.action_repeat as f64
+        self.env.config().step_seconds()
     }
 
     /// Period of the reference (or the gait period) used for the phase observation (s).
     #[getter]
     fn period(&self) -> f64 {
-        let c = self.env.config();
-        c.reference.period().unwrap_or(c.params.gait_period)
+        self.env.config().period()
     }
 
     /// This episode's physical parameters.
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         params_dict(py, self.env.params())
+    }
+
+    /// The residual options in effect (`None` for a plain environment).
+    #[getter]
+    fn residual_settings<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(r) = &self.env.config().residual else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("base", &r.base)?;
+        d.set_item("base_settings", to_object(py, &r.settings.to_value())?)?;
+        d.set_item("residual_scale", r.scale)?;
+        d.set_item("observe_base", r.observe_base)?;
+        d.set_item("clip_command", r.clip)?;
+        Ok(Some(d))
     }
 
     /// The base command of the next control period (residual environments), fraction of the
@@ -340,22 +306,82 @@ fn training_ranges(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
-/// Default environment configuration values that Python mirrors in its keyword defaults.
+/// A core value as a Python object.
+fn to_object<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::None => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Int(i) => i.into_pyobject(py)?.into_any(),
+        Value::Float(x) => x.into_pyobject(py)?.into_any(),
+        Value::Str(s) => s.into_pyobject(py)?.into_any(),
+        Value::List(items) => {
+            let list = pyo3::types::PyList::empty(py);
+            for item in items {
+                list.append(to_object(py, item)?)?;
+            }
+            list.into_any()
+        }
+        Value::Map(entries) => {
+            let d = PyDict::new(py);
+            for (k, item) in entries {
+                d.set_item(k, to_object(py, item)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// Every keyword of the environments: name, group (`env` or `residual`), type, default, min,
+/// max, unit, doc.
 #[pyfunction]
-fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let c = EnvConfig::default();
-    let d = PyDict::new(py);
-    d.set_item("control_dt", c.control_dt)?;
-    d.set_item("physics_substeps", c.physics_substeps)?;
-    d.set_item("action_repeat", c.action_repeat)?;
-    d.set_item("force_scale", c.force_scale)?;
-    d.set_item("error_weight", c.error_weight)?;
-    d.set_item("rate_weight", c.rate_weight)?;
-    d.set_item("safety_force", c.safety_force)?;
-    d.set_item("termination_penalty", c.termination_penalty)?;
-    d.set_item("preview", c.preview.clone())?;
-    d.set_item("observe_travel", c.observe_travel)?;
-    Ok(d)
+fn env_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    core_env_specs()
+        .iter()
+        .map(|(group, s)| {
+            let d = PyDict::new(py);
+            d.set_item("name", s.name)?;
+            let group = match group {
+                OptionGroup::Env => "env",
+                OptionGroup::Residual => "residual",
+            };
+            d.set_item("group", group)?;
+            d.set_item("type", s.kind)?;
+            d.set_item("default", to_object(py, &s.default)?)?;
+            let finite = |x: f64| x.is_finite().then_some(x);
+            d.set_item("min", finite(s.bounds.min))?;
+            d.set_item("max", finite(s.bounds.max))?;
+            d.set_item("unit", s.unit)?;
+            d.set_item(
+                "doc",
+                s.doc.split_whitespace().collect::<Vec<_>>().join(" "),
+            )?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// Every observation entry: name (a preview entry's is a prefix, completed by `<ms>ms`),
+/// doc, unit, scale and when it is present (`always`, `per_preview`, `travel`, `base`).
+#[pyfunction]
+fn observation_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    ENTRIES
+        .iter()
+        .map(|s| {
+            let d = PyDict::new(py);
+            d.set_item("name", s.name)?;
+            d.set_item("doc", s.doc)?;
+            d.set_item("unit", s.unit)?;
+            d.set_item("scale", s.scale)?;
+            let presence = match s.presence {
+                exo_core::observation::Presence::Always => "always",
+                exo_core::observation::Presence::PerPreview => "per_preview",
+                exo_core::observation::Presence::Travel => "travel",
+                exo_core::observation::Presence::Base => "base",
+            };
+            d.set_item("presence", presence)?;
+            Ok(d)
+        })
+        .collect()
 }
 
 #[pymodule]
@@ -366,7 +392,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::BatchCore>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(training_ranges, m)?)?;
-    m.add_function(wrap_pyfunction!(defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(env_specs, m)?)?;
+    m.add_function(wrap_pyfunction!(observation_specs, m)?)?;
     m.add("RATED_SPEED", RATED_SPEED)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -16,73 +16,12 @@ pub mod filters;
 pub mod pid;
 pub mod preset;
 
-use crate::env::{EnvConfig, DERIVATIVE_SCALES, FORCE_SCALE, RATED_SPEED};
 use crate::error::{check_range, Result};
+use crate::observation::RATED_SPEED;
 use crate::params::PlantParams;
 
+pub use crate::observation::{Measurement, ObservationLayout};
 pub use pid::PForce;
-
-/// What a controller may read, in physical units, decoded from an observation vector.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Measurement {
-    /// Force reading (N).
-    pub force: f64,
-    /// Reference and its first three derivatives (N, N/s, N/s², N/s³).
-    pub reference: [f64; 4],
-    /// Encoder speed at the output shaft (rad/s).
-    pub speed: f64,
-    /// Command applied in the last control period (rad/s).
-    pub command: f64,
-}
-
-/// Where the entries a controller reads sit in an observation vector.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ObservationLayout {
-    /// Index of `speed_measured` (the last command follows it).
-    speed: usize,
-    /// Length of the observation.
-    pub dim: usize,
-}
-
-impl ObservationLayout {
-    /// The layout of observations produced with `config`.
-    pub fn new(config: &EnvConfig) -> Self {
-        Self {
-            speed: 6 + config.preview.len(),
-            dim: config.observation_dim(),
-        }
-    }
-
-    /// The layout for `n_preview` preview horizons.
-    pub fn with_preview(n_preview: usize) -> Self {
-        Self {
-            speed: 6 + n_preview,
-            dim: 10 + n_preview,
-        }
-    }
-
-    /// Decodes one observation.
-    pub fn decode(&self, obs: &[f32]) -> Measurement {
-        Measurement {
-            force: obs[0] as f64 * FORCE_SCALE,
-            reference: [
-                obs[1] as f64 * FORCE_SCALE,
-                obs[2] as f64 * DERIVATIVE_SCALES[0],
-                obs[3] as f64 * DERIVATIVE_SCALES[1],
-                obs[4] as f64 * DERIVATIVE_SCALES[2],
-            ],
-            speed: obs[self.speed] as f64 * RATED_SPEED,
-            command: obs[self.speed + 1] as f64 * RATED_SPEED,
-        }
-    }
-}
-
-impl Measurement {
-    /// Decodes an observation laid out by `config` (see [`EnvConfig::observation_names`]).
-    pub fn from_observation(obs: &[f32], config: &EnvConfig) -> Self {
-        ObservationLayout::new(config).decode(obs)
-    }
-}
 
 /// A force controller running at a fixed sample time.
 pub trait Controller: Send + Sync {

@@ -12,7 +12,11 @@
 //! - [`Reference::table`]: a user's samples, smoothed by a Gaussian kernel of width σ so that
 //!   every derivative exists (features shorter than σ are attenuated).
 
+mod spec;
+
 use rand::{Rng, RngExt};
+
+pub use spec::{ReferenceSpec, REFERENCE_NAMES};
 
 use crate::error::{check_range, Error, Result};
 

@@ -1,0 +1,500 @@
+//! The observation vector, declared once: each entry's name, the quantity it carries, its unit
+//! and the scale it is divided by ([`ENTRIES`]). The environment writes observations with an
+//! [`ObservationLayout`], the controllers read them back through the same layout
+//! ([`ObservationLayout::decode`]), and front ends read the names and scales from it.
+//!
+//! Adding an entry is one row of [`ENTRIES`] (and, for a quantity the environment does not yet
+//! measure, one field of [`Quantities`]).
+
+use crate::error::{Error, Result};
+use crate::reference::Reference;
+
+/// Rated output speed, the action scale: 250 r/min (paper 4.1), rad/s.
+pub const RATED_SPEED: f64 = 250.0 * std::f64::consts::TAU / 60.0;
+/// Observation scale of forces (N).
+pub const FORCE_SCALE: f64 = 100.0;
+/// Observation scales of the reference's first three derivatives (N/s, N/s², N/s³), about the
+/// largest values of the default knee profile.
+pub const DERIVATIVE_SCALES: [f64; 3] = [2.0e3, 1.0e5, 5.0e6];
+/// Scale of the observed cable travel (output-shaft radians since the end of pre-tension).
+pub const TRAVEL_SCALE: f64 = 1.0;
+
+/// Most preview horizons an observation can carry.
+pub const MAX_PREVIEW: usize = 32;
+
+/// Everything an observation entry can be computed from, in physical units, at the end of an
+/// agent step.
+#[derive(Debug, Clone, Copy)]
+pub struct Quantities<'a> {
+    /// Time since the episode started (s).
+    pub time: f64,
+    /// The episode's reference (for the preview entries).
+    pub reference: &'a Reference,
+    /// Reference and its first three derivatives now (N, N/s, N/s², N/s³).
+    pub reference_now: [f64; 4],
+    /// Force sensor reading (N).
+    pub force_measured: f64,
+    /// Encoder speed at the output shaft (rad/s).
+    pub speed_measured: f64,
+    /// Command applied in the last control period (rad/s).
+    pub command: f64,
+    /// Encoder output-shaft angle since the end of pre-tension (rad).
+    pub travel: f64,
+    /// sin and cos of the gait phase.
+    pub phase: (f64, f64),
+    /// The residual base controller's command for the coming period (rad/s).
+    pub base_command: f64,
+}
+
+/// When an entry is part of the observation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Presence {
+    /// Always.
+    Always,
+    /// Once per preview horizon (the name's `{ms}` is the horizon in milliseconds).
+    PerPreview,
+    /// With the `observe_travel` option.
+    Travel,
+    /// In residual environments with `observe_base`.
+    Base,
+}
+
+/// One row of the observation's declaration.
+#[derive(Debug, Clone, Copy)]
+pub struct EntrySpec {
+    /// Name (for [`Presence::PerPreview`], a prefix completed by `{ms}ms`).
+    pub name: &'static str,
+    /// What the entry carries.
+    pub doc: &'static str,
+    /// Unit of the physical quantity.
+    pub unit: &'static str,
+    /// The physical value is divided by this.
+    pub scale: f64,
+    /// When the entry is present.
+    pub presence: Presence,
+    /// The physical value (`horizon` is the preview horizon of a per-preview entry, else 0).
+    pub value: fn(&Quantities<'_>, f64) -> f64,
+}
+
+/// The observation's entries, in order.
+pub const ENTRIES: &[EntrySpec] = &[
+    EntrySpec {
+        name: "force_measured",
+        doc: "force sensor reading",
+        unit: "N",
+        scale: FORCE_SCALE,
+        presence: Presence::Always,
+        value: |q, _| q.force_measured,
+    },
+    EntrySpec {
+        name: "force_ref",
+        doc: "reference force",
+        unit: "N",
+        scale: FORCE_SCALE,
+        presence: Presence::Always,
+        value: |q, _| q.reference_now[0],
+    },
+    EntrySpec {
+        name: "force_ref_d1",
+        doc: "first time derivative of the reference",
+        unit: "N/s",
+        scale: DERIVATIVE_SCALES[0],
+        presence: Presence::Always,
+        value: |q, _| q.reference_now[1],
+    },
+    EntrySpec {
+        name: "force_ref_d2",
+        doc: "second time derivative of the reference",
+        unit: "N/s^2",
+        scale: DERIVATIVE_SCALES[1],
+        presence: Presence::Always,
+        value: |q, _| q.reference_now[2],
+    },
+    EntrySpec {
+        name: "force_ref_d3",
+        doc: "third time derivative of the reference",
+        unit: "N/s^3",
+        scale: DERIVATIVE_SCALES[2],
+        presence: Presence::Always,
+        value: |q, _| q.reference_now[3],
+    },
+    EntrySpec {
+        name: "force_ref_preview_",
+        doc: "reference one preview horizon ahead",
+        unit: "N",
+        scale: FORCE_SCALE,
+        presence: Presence::PerPreview,
+        value: |q, h| q.reference.value(q.time + h),
+    },
+    EntrySpec {
+        name: "tracking_error",
+        doc: "reference minus reading",
+        unit: "N",
+        scale: FORCE_SCALE,
+        presence: Presence::Always,
+        value: |q, _| q.reference_now[0] - q.force_measured,
+    },
+    EntrySpec {
+        name: "speed_measured",
+        doc: "encoder speed at the output shaft",
+        unit: "rad/s",
+        scale: RATED_SPEED,
+        presence: Presence::Always,
+        value: |q, _| q.speed_measured,
+    },
+    EntrySpec {
+        name: "command",
+        doc: "servo command applied in the last control period",
+        unit: "rad/s",
+        scale: RATED_SPEED,
+        presence: Presence::Always,
+        value: |q, _| q.command,
+    },
+    EntrySpec {
+        name: "travel",
+        doc: "encoder output-shaft angle since the end of pre-tension",
+        unit: "rad",
+        scale: TRAVEL_SCALE,
+        presence: Presence::Travel,
+        value: |q, _| q.travel,
+    },
+    EntrySpec {
+        name: "phase_sin",
+        doc: "sine of the gait phase 2πt/period",
+        unit: "-",
+        scale: 1.0,
+        presence: Presence::Always,
+        value: |q, _| q.phase.0,
+    },
+    EntrySpec {
+        name: "phase_cos",
+        doc: "cosine of the gait phase 2πt/period",
+        unit: "-",
+        scale: 1.0,
+        presence: Presence::Always,
+        value: |q, _| q.phase.1,
+    },
+    EntrySpec {
+        name: "base_command",
+        doc: "the residual base controller's command for the coming period",
+        unit: "rad/s",
+        scale: RATED_SPEED,
+        presence: Presence::Base,
+        value: |q, _| q.base_command,
+    },
+];
+
+/// Which optional entries an observation has.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LayoutOptions {
+    /// Preview horizons (s).
+    pub preview: Vec<f64>,
+    /// Whether the cable travel is observed.
+    pub travel: bool,
+    /// Whether the residual base command is observed.
+    pub base: bool,
+}
+
+impl LayoutOptions {
+    /// Length of the observation (without building the layout).
+    pub fn dim(n_preview: usize, travel: bool, base: bool) -> usize {
+        ENTRIES
+            .iter()
+            .map(|s| match s.presence {
+                Presence::Always => 1,
+                Presence::PerPreview => n_preview,
+                Presence::Travel => usize::from(travel),
+                Presence::Base => usize::from(base),
+            })
+            .sum()
+    }
+}
+
+/// One entry of a concrete layout.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    spec: &'static EntrySpec,
+    horizon: f64,
+}
+
+/// What a controller may read, in physical units, decoded from an observation vector.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// Force reading (N).
+    pub force: f64,
+    /// Reference and its first three derivatives (N, N/s, N/s², N/s³).
+    pub reference: [f64; 4],
+    /// Encoder speed at the output shaft (rad/s).
+    pub speed: f64,
+    /// Command applied in the last control period (rad/s).
+    pub command: f64,
+}
+
+/// Where each entry sits in the observation vector, for one set of [`LayoutOptions`].
+#[derive(Debug, Clone)]
+pub struct ObservationLayout {
+    slots: Vec<Slot>,
+    /// Indices of what [`Measurement`] reads: force, reference and derivatives, speed, command.
+    reads: [usize; 7],
+}
+
+impl PartialEq for ObservationLayout {
+    fn eq(&self, other: &Self) -> bool {
+        self.names() == other.names()
+    }
+}
+
+fn preview_name(prefix: &str, horizon: f64) -> String {
+    format!("{prefix}{}ms", (horizon * 1000.0).round() as i64)
+}
+
+impl ObservationLayout {
+    /// The layout of observations with `options`.
+    pub fn new(options: &LayoutOptions) -> Self {
+        let mut slots = Vec::new();
+        for spec in ENTRIES {
+            match spec.presence {
+                Presence::Always => slots.push(Slot { spec, horizon: 0.0 }),
+                Presence::PerPreview => slots.extend(
+                    options
+                        .preview
+                        .iter()
+                        .map(|&horizon| Slot { spec, horizon }),
+                ),
+                Presence::Travel if options.travel => slots.push(Slot { spec, horizon: 0.0 }),
+                Presence::Base if options.base => slots.push(Slot { spec, horizon: 0.0 }),
+                Presence::Travel | Presence::Base => {}
+            }
+        }
+        let find = |name: &str| {
+            slots
+                .iter()
+                .position(|s| s.spec.name == name)
+                .expect("the entries a measurement reads are always present")
+        };
+        let reads = [
+            find("force_measured"),
+            find("force_ref"),
+            find("force_ref_d1"),
+            find("force_ref_d2"),
+            find("force_ref_d3"),
+            find("speed_measured"),
+            find("command"),
+        ];
+        Self { slots, reads }
+    }
+
+    /// The layout for `n_preview` preview horizons and no optional entries (positions only:
+    /// the horizons are taken as 0).
+    pub fn with_preview(n_preview: usize) -> Self {
+        Self::new(&LayoutOptions {
+            preview: vec![0.0; n_preview],
+            ..LayoutOptions::default()
+        })
+    }
+
+    /// The layout whose entries have these names (as an environment reports them).
+    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self> {
+        let mut options = LayoutOptions::default();
+        for name in names {
+            let name = name.as_ref();
+            let prefix = ENTRIES
+                .iter()
+                .find(|s| s.presence == Presence::PerPreview)
+                .map_or("", |s| s.name);
+            if let Some(ms) = name
+                .strip_prefix(prefix)
+                .and_then(|rest| rest.strip_suffix("ms"))
+            {
+                let ms: i64 = ms.parse().map_err(|_| {
+                    Error::invalid("observation_names", format!("bad preview entry `{name}`"))
+                })?;
+                options.preview.push(ms as f64 / 1000.0);
+            } else if name == "travel" {
+                options.travel = true;
+            } else if name == "base_command" {
+                options.base = true;
+            } else if !ENTRIES.iter().any(|s| s.name == name) {
+                return Err(Error::Unknown {
+                    kind: "observation entry",
+                    name: name.to_string(),
+                    allowed: Self::entry_names(),
+                });
+            }
+        }
+        let layout = Self::new(&options);
+        let given: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+        if layout.names() != given {
+            return Err(Error::invalid(
+                "observation_names",
+                format!(
+                    "entries must be, in this order, {}; got {}",
+                    layout.names().join(", "),
+                    given.join(", ")
+                ),
+            ));
+        }
+        Ok(layout)
+    }
+
+    fn entry_names() -> String {
+        ENTRIES
+            .iter()
+            .map(|s| match s.presence {
+                Presence::PerPreview => format!("{}<ms>ms", s.name),
+                _ => s.name.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Length of the observation.
+    pub fn dim(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Names of the entries, in order.
+    pub fn names(&self) -> Vec<String> {
+        self.slots
+            .iter()
+            .map(|s| match s.spec.presence {
+                Presence::PerPreview => preview_name(s.spec.name, s.horizon),
+                _ => s.spec.name.to_string(),
+            })
+            .collect()
+    }
+
+    /// The scale each entry's physical value is divided by.
+    pub fn scales(&self) -> Vec<f64> {
+        self.slots.iter().map(|s| s.spec.scale).collect()
+    }
+
+    /// The declaration of each entry, in order.
+    pub fn specs(&self) -> impl Iterator<Item = &'static EntrySpec> + '_ {
+        self.slots.iter().map(|s| s.spec)
+    }
+
+    /// Index of the entry `name`, if present.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.names().iter().position(|n| n == name)
+    }
+
+    /// Writes the observation of `q` into `obs` (of length [`ObservationLayout::dim`]).
+    #[inline]
+    pub fn write(&self, q: &Quantities<'_>, obs: &mut [f32]) {
+        for (i, slot) in self.slots.iter().enumerate() {
+            self.set(i, (slot.spec.value)(q, slot.horizon), obs);
+        }
+    }
+
+    /// Writes entry `index` of physical value `value`.
+    #[inline]
+    pub fn set(&self, index: usize, value: f64, obs: &mut [f32]) {
+        obs[index] = (value / self.slots[index].spec.scale) as f32;
+    }
+
+    /// Decodes what a controller reads from one observation.
+    #[inline]
+    pub fn decode(&self, obs: &[f32]) -> Measurement {
+        let value = |k: usize| {
+            let i = self.reads[k];
+            obs[i] as f64 * self.slots[i].spec.scale
+        };
+        Measurement {
+            force: value(0),
+            reference: [value(1), value(2), value(3), value(4)],
+            speed: value(5),
+            command: value(6),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_scales_follow_the_options() {
+        let layout = ObservationLayout::new(&LayoutOptions {
+            preview: vec![0.01, 0.1],
+            travel: true,
+            base: true,
+        });
+        assert_eq!(
+            layout.names(),
+            [
+                "force_measured",
+                "force_ref",
+                "force_ref_d1",
+                "force_ref_d2",
+                "force_ref_d3",
+                "force_ref_preview_10ms",
+                "force_ref_preview_100ms",
+                "tracking_error",
+                "speed_measured",
+                "command",
+                "travel",
+                "phase_sin",
+                "phase_cos",
+                "base_command",
+            ]
+        );
+        assert_eq!(layout.scales().len(), layout.dim());
+        assert_eq!(
+            ObservationLayout::from_names(&layout.names()).unwrap(),
+            layout
+        );
+    }
+
+    #[test]
+    fn the_decoder_reads_what_the_writer_wrote() {
+        for options in [
+            LayoutOptions::default(),
+            LayoutOptions {
+                preview: vec![0.05],
+                travel: true,
+                base: true,
+            },
+        ] {
+            let layout = ObservationLayout::new(&options);
+            let reference = Reference::knee();
+            let q = Quantities {
+                time: 0.3,
+                reference: &reference,
+                reference_now: reference.eval(0.3),
+                force_measured: 42.0,
+                speed_measured: -3.0,
+                command: 2.5,
+                travel: 0.7,
+                phase: (0.6, 0.8),
+                base_command: 1.0,
+            };
+            let mut obs = vec![0.0; layout.dim()];
+            layout.write(&q, &mut obs);
+            let m = layout.decode(&obs);
+            approx::assert_relative_eq!(m.force, 42.0, max_relative = 1e-6);
+            approx::assert_relative_eq!(m.speed, -3.0, max_relative = 1e-6);
+            approx::assert_relative_eq!(m.command, 2.5, max_relative = 1e-6);
+            for k in 0..4 {
+                approx::assert_relative_eq!(
+                    m.reference[k],
+                    q.reference_now[k],
+                    max_relative = 1e-6
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_or_misordered_names_are_errors() {
+        let err = ObservationLayout::from_names(&["force_measured", "nope"]).unwrap_err();
+        assert!(
+            err.to_string().contains("unknown observation entry `nope`"),
+            "{err}"
+        );
+        let mut names = ObservationLayout::with_preview(0).names();
+        names.swap(0, 1);
+        let err = ObservationLayout::from_names(&names).unwrap_err();
+        assert!(err.to_string().contains("in this order"), "{err}");
+    }
+}
