@@ -20,7 +20,7 @@ $(VENV)/.venv:
 # The Rust extension exo_env._core, built and installed in development (editable) mode into
 # .venv together with the runtime, train, dev and sweep (Ray) dependencies.
 $(VENV)/.built: $(VENV)/.venv $(RUST_SOURCES) pyproject.toml
-	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,sweep
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --features testing --extras train,dev,sweep
 	touch $@
 
 build: $(VENV)/.built
@@ -29,8 +29,8 @@ test: test-rust lint test-python
 
 test-rust: $(VENV)/.venv
 	cargo fmt --all -- --check
-	cargo clippy --all-targets -- -D warnings
-	cargo test
+	cargo clippy --all-targets --all-features -- -D warnings
+	cargo test --all-features
 
 test-python: build
 	$(PY) -m pytest
@@ -65,7 +65,7 @@ tune: build
 
 # Throughput against peer environments (docs/performance.md); installs the `peers` extra.
 bench-throughput: build
-	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --extras train,dev,sweep,peers
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --quiet --features testing --extras train,dev,sweep,peers
 	$(PY) -m benchmarks.throughput
 
 # Stress run: 100,000 randomised episodes over the validated space and one 10^7-step episode.

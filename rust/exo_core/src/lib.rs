@@ -32,6 +32,7 @@ pub mod reference;
 pub mod rollout;
 pub mod sensors;
 pub mod servo;
+#[cfg(feature = "testing")]
 pub mod stress;
 
 /// `value` limited to `[min, max]` (for `min ≤ max`): what `f64::clamp` computes, without its

@@ -95,6 +95,7 @@ impl BatchCore {
         guard::finish(&mut self.guard, "batch", outcome)
     }
 
+    #[cfg(feature = "testing")]
     /// Test hook: the next `reset`, `reset_one` or `step` panics inside the core, to exercise
     /// the recovery (the call raises `RuntimeError` and the batch refuses further calls).
     fn _inject_fault(&mut self) {

@@ -30,7 +30,8 @@ impl Guard {
         }
     }
 
-    /// Makes the next guarded call panic (tests only).
+    /// Makes the next guarded call panic (test builds only).
+    #[cfg(feature = "testing")]
     pub fn inject_fault(&mut self) {
         self.fault = true;
     }

@@ -24,6 +24,7 @@ use convert::{number, settings_list, to_py};
 mod batch;
 mod controllers;
 mod guard;
+#[cfg(feature = "testing")]
 mod stress;
 
 pub(crate) fn params_dict<'py>(py: Python<'py>, p: &PlantParams) -> PyResult<Bound<'py, PyDict>> {
@@ -133,6 +134,7 @@ impl CoreEnv {
         ))
     }
 
+    #[cfg(feature = "testing")]
     /// Test hook: the next `reset` or `step` panics inside the core, to exercise the recovery
     /// (the call raises `RuntimeError` and the environment refuses further calls).
     fn _inject_fault(&mut self) {
@@ -388,6 +390,7 @@ fn observation_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
     controllers::register(m)?;
+    #[cfg(feature = "testing")]
     stress::register(m)?;
     m.add_class::<batch::BatchCore>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
