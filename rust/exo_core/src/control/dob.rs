@@ -15,7 +15,7 @@ use nalgebra::Complex;
 
 use super::filters::{lag_power, poly_mul, Iir, TransferFunction};
 use super::{Controller, Measurement, NominalModel};
-use crate::env::RATED_SPEED;
+use crate::observation::RATED_SPEED;
 use crate::error::{check_integer, check_range, Result};
 
 /// Settings of the observer.

@@ -8,7 +8,7 @@
 
 use super::filters::FilteredDerivative;
 use super::{Controller, Measurement};
-use crate::env::RATED_SPEED;
+use crate::observation::RATED_SPEED;
 use crate::error::{check_range, Result};
 
 /// Gains of a PID loop.

@@ -24,7 +24,7 @@ use crate::control::{preset, Controller};
 use crate::delay::DelayLine;
 use crate::error::{check_range, Error, Result};
 use crate::observation::{ObservationLayout, Quantities};
-use crate::params::{check_param, PlantParams};
+use crate::params::PlantParams;
 use crate::plant::Plant;
 use crate::reference::Reference;
 use crate::sensors::Encoder;
@@ -219,14 +219,17 @@ impl ForceEnv {
             self.master = ChaCha8Rng::seed_from_u64(s);
         }
         self.rng = ChaCha8Rng::seed_from_u64(self.master.next_u64());
+        // The draw is checked by `sample`; fixed values are checked here, each and together.
         let mut params = self
             .config
             .randomization
             .sample(&self.config.params, &mut self.rng)?;
-        for &(index, value) in overrides {
-            params.set_index(index, check_param(index, value)?)?;
+        if !overrides.is_empty() {
+            for &(index, value) in overrides {
+                params.set_index(index, value)?;
+            }
+            params.validate()?;
         }
-        params.validate()?;
         self.reference = self.config.reference.instantiate(&mut self.rng)?;
         self.period = self.reference.period().unwrap_or(params.gait_period);
         self.params = params;
