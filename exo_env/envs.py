@@ -16,9 +16,6 @@ from exo_env.references import load_reference
 #: Every keyword of the environments, declared once in the core (``exo_env.env_specs()``).
 ENV_SPECS: tuple[dict[str, Any], ...] = tuple(_core.env_specs())
 
-#: Bound of the observation Box for every entry but the gait phase (which lies in [-1, 1]).
-OBSERVATION_BOUND = 1.0e6
-
 
 class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     """Force tracking with a servo pulling a Bowden cable against a spring.
@@ -101,11 +98,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_names: list[str] = list(self._core.observation_names)
         self.observation_scales = np.asarray(self._core.observation_scales, dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        # The scaled quantities are O(1) in use; the bound only says they are finite.
-        high = np.full(self._core.observation_dim, OBSERVATION_BOUND, dtype=np.float32)
-        for i, name in enumerate(self.observation_names):
-            if name.startswith("phase_"):
-                high[i] = 1.0
+        high = np.asarray(self._core.observation_bounds, dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.max_steps: int = self._core.max_steps
         self.dt: float = self._core.step_seconds

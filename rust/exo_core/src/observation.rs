@@ -19,6 +19,9 @@ pub const DERIVATIVE_SCALES: [f64; 3] = [2.0e3, 1.0e5, 5.0e6];
 /// Scale of the observed cable travel (output-shaft radians since the end of pre-tension).
 pub const TRAVEL_SCALE: f64 = 1.0;
 
+/// The bound of an entry that is only known to be finite (the scaled quantities are O(1) in use).
+pub const UNBOUNDED: f64 = 1.0e6;
+
 /// Most preview horizons an observation can carry.
 pub const MAX_PREVIEW: usize = 32;
 
@@ -72,6 +75,9 @@ pub struct EntrySpec {
     pub scale: f64,
     /// When the entry is present.
     pub presence: Presence,
+    /// Bound of the scaled entry's magnitude (for an observation space): [`UNBOUNDED`] where
+    /// the quantity is only known to be finite.
+    pub bound: f64,
     /// The physical value (`horizon` is the preview horizon of a per-preview entry, else 0).
     pub value: fn(&Quantities<'_>, f64) -> f64,
 }
@@ -84,6 +90,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N",
         scale: FORCE_SCALE,
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.force_measured,
     },
     EntrySpec {
@@ -92,6 +99,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N",
         scale: FORCE_SCALE,
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.reference_now[0],
     },
     EntrySpec {
@@ -100,6 +108,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N/s",
         scale: DERIVATIVE_SCALES[0],
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.reference_now[1],
     },
     EntrySpec {
@@ -108,6 +117,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N/s^2",
         scale: DERIVATIVE_SCALES[1],
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.reference_now[2],
     },
     EntrySpec {
@@ -116,6 +126,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N/s^3",
         scale: DERIVATIVE_SCALES[2],
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.reference_now[3],
     },
     EntrySpec {
@@ -124,6 +135,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N",
         scale: FORCE_SCALE,
         presence: Presence::PerPreview,
+        bound: UNBOUNDED,
         value: |q, h| q.reference.value(q.time + h),
     },
     EntrySpec {
@@ -132,6 +144,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "N",
         scale: FORCE_SCALE,
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.reference_now[0] - q.force_measured,
     },
     EntrySpec {
@@ -140,6 +153,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "rad/s",
         scale: RATED_SPEED,
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.speed_measured,
     },
     EntrySpec {
@@ -148,6 +162,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "rad/s",
         scale: RATED_SPEED,
         presence: Presence::Always,
+        bound: UNBOUNDED,
         value: |q, _| q.command,
     },
     EntrySpec {
@@ -156,6 +171,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "rad",
         scale: TRAVEL_SCALE,
         presence: Presence::Travel,
+        bound: UNBOUNDED,
         value: |q, _| q.travel,
     },
     EntrySpec {
@@ -164,6 +180,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "-",
         scale: 1.0,
         presence: Presence::Always,
+        bound: 1.0,
         value: |q, _| q.phase.0,
     },
     EntrySpec {
@@ -172,6 +189,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "-",
         scale: 1.0,
         presence: Presence::Always,
+        bound: 1.0,
         value: |q, _| q.phase.1,
     },
     EntrySpec {
@@ -180,6 +198,7 @@ pub const ENTRIES: &[EntrySpec] = &[
         unit: "rad/s",
         scale: RATED_SPEED,
         presence: Presence::Base,
+        bound: UNBOUNDED,
         value: |q, _| q.base_command,
     },
 ];
@@ -362,6 +381,11 @@ impl ObservationLayout {
                 _ => s.spec.name.to_string(),
             })
             .collect()
+    }
+
+    /// The bound of each scaled entry's magnitude.
+    pub fn bounds(&self) -> Vec<f64> {
+        self.slots.iter().map(|s| s.spec.bound).collect()
     }
 
     /// The scale each entry's physical value is divided by.

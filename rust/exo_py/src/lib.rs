@@ -220,6 +220,12 @@ impl CoreEnv {
         self.env.config().observation_scales()
     }
 
+    /// Bound of each scaled observation entry's magnitude.
+    #[getter]
+    fn observation_bounds(&self) -> Vec<f64> {
+        self.env.layout().bounds()
+    }
+
     /// Length of the observation.
     #[getter]
     fn observation_dim(&self) -> usize {
@@ -374,6 +380,7 @@ fn observation_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
             d.set_item("doc", s.doc)?;
             d.set_item("unit", s.unit)?;
             d.set_item("scale", s.scale)?;
+            d.set_item("bound", s.bound)?;
             let presence = match s.presence {
                 exo_core::observation::Presence::Always => "always",
                 exo_core::observation::Presence::PerPreview => "per_preview",

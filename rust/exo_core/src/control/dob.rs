@@ -15,8 +15,8 @@ use nalgebra::Complex;
 
 use super::filters::{lag_power, poly_mul, Iir, TransferFunction};
 use super::{Controller, Measurement, NominalModel};
-use crate::observation::RATED_SPEED;
 use crate::error::{check_integer, check_range, Result};
+use crate::observation::RATED_SPEED;
 
 /// Settings of the observer.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,8 +8,8 @@
 
 use super::filters::FilteredDerivative;
 use super::{Controller, Measurement};
-use crate::observation::RATED_SPEED;
 use crate::error::{check_range, Result};
+use crate::observation::RATED_SPEED;
 
 /// Gains of a PID loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
