@@ -23,6 +23,8 @@ pub mod delay;
 pub mod env;
 pub mod error;
 pub mod identify;
+pub mod observation;
+pub mod options;
 pub mod params;
 pub mod plant;
 pub mod randomize;
@@ -30,6 +32,7 @@ pub mod reference;
 pub mod rollout;
 pub mod sensors;
 pub mod servo;
+#[cfg(feature = "testing")]
 pub mod stress;
 
 /// `value` limited to `[min, max]` (for `min ≤ max`): what `f64::clamp` computes, without its
@@ -44,7 +47,7 @@ pub(crate) fn clamp(value: f64, min: f64, max: f64) -> f64 {
     }
 }
 
-pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome};
+pub use env::{EnvConfig, ForceEnv, StepInfo, StepOutcome, ValidConfig};
 pub use error::{Error, Result};
 pub use params::{PlantParams, PARAM_SPECS};
 pub use randomize::{Distribution, Randomization, Range};
