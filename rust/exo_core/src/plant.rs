@@ -8,6 +8,10 @@ use crate::params::PlantParams;
 use crate::sensors::{low_pass, ForceSensor};
 use crate::servo::{Servo, ServoGains, ServoStep};
 
+#[cfg(test)]
+mod lockstep_tests;
+mod reference_step;
+
 /// One actuator; every buffer is allocated at construction or reset, never per step.
 #[derive(Debug, Clone)]
 pub struct Plant {
