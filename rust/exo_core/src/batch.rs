@@ -10,14 +10,10 @@
 //! reset at once (drawing its next episode from its own master generator), and returns the first
 //! observation of the new episode in `obs`.
 
-use std::any::Any;
-use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
-
 use crate::env::{EnvConfig, ForceEnv, StepInfo};
 use crate::error::{check_range, Error, Result};
 use crate::plant::{Plant, LANES};
+use crate::scheduler::{for_each_chunk, Rows, Workers};
 
 /// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
 /// calling thread.
@@ -135,25 +131,18 @@ impl BatchEnv {
     /// Resets every environment; with `seed`, environment `i` gets `seed + i`.
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
         self.check("observation buffer", obs.len(), self.envs.len() * self.dim)?;
-        let (n, dim) = (self.envs.len(), self.dim);
-        let envs = Rows(self.envs.as_mut_ptr());
-        let infos = Rows(self.infos.as_mut_ptr());
-        let rows = Rows(obs.as_mut_ptr());
-        let run = move |i: usize| {
-            // SAFETY: `share` runs each index once, so these rows are disjoint, and within
-            // buffers that outlive the call.
-            let (env, info, row) = unsafe {
-                (
-                    &mut envs.get(i, 1)[0],
-                    &mut infos.get(i, 1)[0],
-                    rows.get(i * dim, dim),
-                )
-            };
-            env.reset(seed.map(|s| s.wrapping_add(i as u64)), &[], row)?;
+        let n = self.envs.len();
+        let parts = (
+            Rows::new(&mut self.envs, n)?,
+            Rows::new(&mut self.infos, n)?,
+            Rows::new(obs, n)?,
+        );
+        for_each_chunk(parts, 1, workers(n), |rows, (env, info, row)| {
+            let (env, info) = (&mut env[0], &mut info[0]);
+            env.reset(seed.map(|s| s.wrapping_add(rows.start as u64)), &[], row)?;
             *info = *env.info();
             Ok(())
-        };
-        share(n, n, &run)
+        })
     }
 
     /// Resets environment `i` (with its own `seed`, and parameters fixed by `overrides`).
@@ -212,180 +201,37 @@ impl BatchEnv {
             }
         }
         let dim = self.dim;
-        let envs = Rows(self.envs.as_mut_ptr());
-        let finals = Rows(self.final_infos.as_mut_ptr());
-        let latest = Rows(self.infos.as_mut_ptr());
-        let rows = Rows(out.obs.as_mut_ptr());
-        let rewards = Rows(out.rewards.as_mut_ptr());
-        let terminated = Rows(out.terminated.as_mut_ptr());
-        let truncated = Rows(out.truncated.as_mut_ptr());
-        let final_obs = Rows(out.final_obs.as_mut_ptr());
-        let run = move |i: usize| {
-            let (lo, len) = (i * GROUP, GROUP.min(n - i * GROUP));
-            // SAFETY: `share` runs each group once, so these slices are disjoint, and within
-            // buffers (checked above to hold n rows) that outlive the call.
-            unsafe {
-                let group = Group {
-                    envs: envs.get(lo, len),
-                    final_infos: finals.get(lo, len),
-                    infos: latest.get(lo, len),
-                    actions: &actions[lo..lo + len],
-                };
-                step_group(
-                    group,
-                    rows.get(lo * dim, len * dim),
-                    rewards.get(lo, len),
-                    terminated.get(lo, len),
-                    truncated.get(lo, len),
-                    final_obs.get(lo * dim, len * dim),
-                    dim,
-                )
-            }
-        };
-        share(n, n.div_ceil(GROUP), &run)
-    }
-}
-
-/// A buffer that [`share`]'s workers take disjoint rows of.
-struct Rows<T>(*mut T);
-
-impl<T> Clone for Rows<T> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-
-impl<T> Copy for Rows<T> {}
-
-// SAFETY: the workers only touch disjoint rows (see `Rows::get`), of types that are `Send`.
-unsafe impl<T: Send> Send for Rows<T> {}
-unsafe impl<T: Send> Sync for Rows<T> {}
-
-impl<T> Rows<T> {
-    /// Rows `start..start + len`.
-    ///
-    /// # Safety
-    /// They must lie within the buffer, and no other live reference may overlap them.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn get(&self, start: usize, len: usize) -> &mut [T] {
-        unsafe { std::slice::from_raw_parts_mut(self.0.add(start), len) }
-    }
-}
-
-/// What stopped a worker of [`share`].
-enum Failure {
-    Error(Error),
-    Panic(Box<dyn Any + Send>),
-}
-
-/// The work of one [`share`] call, as its workers see it.
-struct Shared {
-    run: &'static (dyn Fn(usize) -> Result<()> + Sync),
-    /// Each worker's range of items, `front << 32 | back`: it takes items from the front of
-    /// its own, and, once that is empty, from the back of the others'.
-    ranges: Vec<AtomicU64>,
-    done: AtomicUsize,
-    failure: Mutex<Option<Failure>>,
-}
-
-impl Shared {
-    fn new(
-        run: &'static (dyn Fn(usize) -> Result<()> + Sync),
-        items: usize,
-        workers: usize,
-    ) -> Self {
-        let bound = |w: usize| (items * w / workers) as u64;
-        Self {
-            run,
-            ranges: (0..workers)
-                .map(|w| AtomicU64::new(bound(w) << 32 | bound(w + 1)))
-                .collect(),
-            done: AtomicUsize::new(0),
-            failure: Mutex::new(None),
-        }
-    }
-
-    /// Takes the first (or with `last`, the last) item of worker `w`'s range.
-    fn claim(&self, w: usize, last: bool) -> Option<usize> {
-        let range = &self.ranges[w];
-        let mut current = range.load(Ordering::Acquire);
-        loop {
-            let (front, back) = (current >> 32, current & 0xffff_ffff);
-            if front >= back {
-                return None;
-            }
-            let (next, item) = if last {
-                (front << 32 | (back - 1), back - 1)
-            } else {
-                ((front + 1) << 32 | back, front)
+        let parts = (
+            Rows::new(&mut self.envs, n)?,
+            Rows::new(&mut self.final_infos, n)?,
+            Rows::new(&mut self.infos, n)?,
+            Rows::new(out.obs, n)?,
+            Rows::new(out.rewards, n)?,
+            Rows::new(out.terminated, n)?,
+            Rows::new(out.truncated, n)?,
+            Rows::new(out.final_obs, n)?,
+        );
+        for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
+            let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) = chunk;
+            let group = Group {
+                envs,
+                final_infos,
+                infos,
+                actions: &actions[rows],
             };
-            match range.compare_exchange_weak(current, next, Ordering::AcqRel, Ordering::Acquire) {
-                Ok(_) => return Some(item as usize),
-                Err(actual) => current = actual,
-            }
-        }
-    }
-
-    /// Worker `w`: runs its own items from the front, then the others' from the back, until
-    /// none is left. Each environment so stays with one thread from step to step (and in its
-    /// caches) unless the work is uneven.
-    fn take(&self, w: usize) {
-        let workers = self.ranges.len();
-        for k in 0..workers {
-            let owner = (w + k) % workers;
-            while let Some(i) = self.claim(owner, k > 0) {
-                self.run_item(i);
-            }
-        }
-    }
-
-    fn run_item(&self, i: usize) {
-        let failure = match catch_unwind(AssertUnwindSafe(|| (self.run)(i))) {
-            Ok(Ok(())) => None,
-            Ok(Err(e)) => Some(Failure::Error(e)),
-            Err(payload) => Some(Failure::Panic(payload)),
-        };
-        if let Some(f) = failure {
-            self.failure.lock().expect("failure").get_or_insert(f);
-        }
-        self.done.fetch_add(1, Ordering::Release);
+            step_group(group, obs, rewards, terminated, truncated, final_obs, dim)
+        })
     }
 }
 
-/// Runs `run(i)` for every `i < items` of a batch of `n` environments, shared out among the
-/// calling thread and the other threads of the current rayon pool: each has a contiguous range
-/// of the items, takes them from its front and then, once done, helps the others from the back
-/// of theirs. Below [`PARALLEL_THRESHOLD`] environments, or in a one-thread pool, the calling
-/// thread does all of it.
-///
-/// The caller works too and never sleeps: it waits for the items others took by yielding, and
-/// not at all for a helper that woke too late to take any (that one finds nothing to do). A
-/// rayon call from outside the pool (as from Python) instead hands all the work to the pool
-/// and sleeps until it is done, and waking a sleeping thread takes tens of microseconds on a
-/// virtual machine: at N = 1024 that hand-off cost about a fifth of a step on two threads.
-fn share(n: usize, items: usize, run: &(dyn Fn(usize) -> Result<()> + Sync)) -> Result<()> {
-    let helpers = (rayon::current_num_threads() - 1).min(items.saturating_sub(1));
-    if n < PARALLEL_THRESHOLD || helpers == 0 {
-        return (0..items).try_for_each(run);
-    }
-    // SAFETY: the helpers call `run` only for items they took, and this function returns only
-    // after every item is done, so no call outlives the borrow; a helper that starts later
-    // finds no item and never calls it.
-    let run: &'static (dyn Fn(usize) -> Result<()> + Sync) = unsafe { std::mem::transmute(run) };
-    let shared = Arc::new(Shared::new(run, items, helpers + 1));
-    for w in 1..=helpers {
-        let shared = Arc::clone(&shared);
-        rayon::spawn(move || shared.take(w));
-    }
-    shared.take(0);
-    while shared.done.load(Ordering::Acquire) < items {
-        std::thread::yield_now();
-    }
-    let failure = shared.failure.lock().expect("failure").take();
-    match failure {
-        None => Ok(()),
-        Some(Failure::Error(e)) => Err(e),
-        Some(Failure::Panic(payload)) => resume_unwind(payload),
+/// Below [`PARALLEL_THRESHOLD`] environments, or in a one-thread pool, the calling thread
+/// steps them all; above, it shares them out with the rest of the current rayon pool (see
+/// [`crate::scheduler`]).
+fn workers(n: usize) -> Workers {
+    if n < PARALLEL_THRESHOLD {
+        Workers::Caller
+    } else {
+        Workers::CallerAndPool
     }
 }
 
@@ -547,53 +393,6 @@ mod tests {
         // Called from outside any pool, as from Python: the caller works beside the global
         // pool's threads.
         assert_eq!(one, record(200));
-    }
-
-    fn shared_out(threads: usize, run: &(dyn Fn(usize) -> Result<()> + Sync)) -> Result<()> {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| share(1000, 100, run))
-    }
-
-    #[test]
-    fn every_item_runs_once_and_failures_reach_the_caller() {
-        let counts: Vec<AtomicUsize> = (0..100).map(|_| AtomicUsize::new(0)).collect();
-        shared_out(2, &|i| {
-            counts[i].fetch_add(1, Ordering::Relaxed);
-            Ok(())
-        })
-        .unwrap();
-        assert!(counts.iter().all(|c| c.load(Ordering::Relaxed) == 1));
-        let error = shared_out(2, &|i| {
-            if i == 37 {
-                Err(Error::State("item 37".into()))
-            } else {
-                Ok(())
-            }
-        });
-        assert!(matches!(error, Err(Error::State(m)) if m == "item 37"));
-        // A panic in any item, on whichever thread, is raised again in the caller once
-        // every item has finished.
-        for threads in [1, 2] {
-            let finished = AtomicUsize::new(0);
-            let panic = catch_unwind(AssertUnwindSafe(|| {
-                shared_out(threads, &|i| {
-                    assert!(i != 61, "item 61");
-                    finished.fetch_add(1, Ordering::Relaxed);
-                    Ok(())
-                })
-            }))
-            .unwrap_err();
-            assert_eq!(
-                crate::error::panic_message(panic.as_ref()).as_deref(),
-                Some("item 61")
-            );
-            if threads == 2 {
-                assert_eq!(finished.load(Ordering::Relaxed), 99);
-            }
-        }
     }
 
     #[test]

@@ -28,6 +28,7 @@ pub mod plant;
 pub mod randomize;
 pub mod reference;
 pub mod rollout;
+mod scheduler;
 pub mod sensors;
 pub mod servo;
 pub mod stress;
