@@ -27,6 +27,7 @@ from exo_bench.grid import Grid
 from exo_bench.harness import BenchError, Condition
 from exo_bench.metrics import nan_to_none
 from exo_bench.policies import REFERENCE_POLICY, load_policy
+from exo_env import training_ranges
 from exo_env.seeds import GRID_SEED, TEST_SEED
 
 #: The default set: the five classical presets and the shipped agents.
@@ -207,6 +208,8 @@ def _jsonable(v: Any) -> Any:
 def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[str]) -> str:
     grid = meta["grid"]
     ref = meta["reference_policy"] or "–"
+    ranges = training_ranges()
+    mu, ks = ranges["mu_theta"], ranges["spring_stiffness"]
     parts = [
         "# exo-bench report",
         "",
@@ -220,8 +223,8 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
         f"{grid['references']}, {grid['seeds']} noise seeds each (every other parameter "
         f"nominal); held-out set: {grid['heldout']} randomised knee-gait episodes (every "
         "parameter drawn from the training ranges, seeds never used in training). Conditions "
-        "with μΘ or k_s outside the training ranges (μΘ ∈ [0.2, 1.0], k_s ∈ [5000, 40000] N/m) "
-        "are out of distribution (OOD, †).",
+        f"with μΘ or k_s outside the training ranges (μΘ ∈ [{mu[0]}, {mu[1]}], k_s ∈ "
+        f"[{ks[0]:g}, {ks[1]:g}] N/m) are out of distribution (OOD, †).",
         "",
         "## Summary",
         "",
