@@ -24,13 +24,27 @@ def _code(text: str) -> str:
     return "\n".join(line.split("//", 1)[0] for line in text.splitlines())
 
 
+def _test_files() -> set[Path]:
+    """Files that are test modules (declared `#[cfg(test)] mod name;`, or under
+    `#[cfg(all(test, ...))]`, beside their parent)."""
+    out = set()
+    for path in CORE.rglob("*.rs"):
+        folder = path.parent if path.name == "mod.rs" else path.with_suffix("")
+        for name in re.findall(
+            r"#\[cfg\((?:test|all\(test[^\]]*\))\)\]\s*mod\s+([a-z_]+)\s*;", path.read_text()
+        ):
+            out |= {folder / f"{name}.rs", folder / name / "mod.rs"}
+    return out
+
+
 def core_imports() -> dict[str, set[str]]:
-    """Top-level module -> the top-level modules it names through `crate::`."""
+    """Top-level module -> the top-level modules it names through `crate::` (outside tests)."""
     modules = {_module_of(p) for p in CORE.rglob("*.rs")} - {"lib"}
     graph: dict[str, set[str]] = {m: set() for m in modules}
+    tests = _test_files()
     for path in CORE.rglob("*.rs"):
         module = _module_of(path)
-        if module == "lib":
+        if module == "lib" or path in tests:
             continue
         code = _code(path.read_text())
         for target in re.findall(r"crate::([a-z_]+)", code):
