@@ -38,6 +38,20 @@
 //! 3. **Threads.** Chunks are made on the thread that runs them from slices of `T: Send` (so
 //!    `Rows<T>` is `Sync`), and the function is called from several threads at once by shared
 //!    reference (so it must be `Sync`).
+//!
+//! The tests below check this under Miri, which reports any aliasing, out-of-bounds access,
+//! use after free or data race that the tests' interleavings reach:
+//!
+//! ```text
+//! MIRIFLAGS="-Zmiri-tree-borrows -Zmiri-ignore-leaks" cargo +nightly miri test -p exo_core --lib scheduler
+//! MIRIFLAGS="-Zmiri-ignore-leaks -Zmiri-many-seeds=0..64" \
+//!     cargo +nightly miri test -p exo_core --lib scheduler::tests::helpers_on_plain_threads
+//! ```
+//!
+//! The first runs every test on rayon's pool under Tree Borrows (rayon's epoch-based memory
+//! reclamation breaks the stricter Stacked Borrows rules; `ignore-leaks` because the pool's
+//! threads outlive the tests); the second runs the board on plain threads under Stacked
+//! Borrows, with 64 different thread schedules.
 
 use std::any::Any;
 use std::marker::PhantomData;
