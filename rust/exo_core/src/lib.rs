@@ -33,7 +33,7 @@ pub mod rollout;
 mod scheduler;
 pub mod sensors;
 pub mod servo;
-#[cfg(feature = "testing")]
+#[cfg(any(test, feature = "testing"))]
 pub mod stress;
 
 /// `value` limited to `[min, max]` (for `min ≤ max`): what `f64::clamp` computes, without its
