@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint bench bench-docs friction stress bench-rust bench-throughput reproduce tune clean
+.PHONY: all build test test-rust test-python lint miri bench bench-docs friction stress bench-rust bench-throughput reproduce tune clean
 
 all: build
 
@@ -31,6 +31,13 @@ test-rust: $(VENV)/.venv
 	cargo fmt --all -- --check
 	cargo clippy --all-targets --all-features -- -D warnings
 	cargo test --all-features
+
+# The batch scheduler's safety argument under Miri (rust/exo_core/src/scheduler.rs): every
+# scheduler test on rayon's pool under Tree Borrows, then the board on plain threads under
+# Stacked Borrows over 64 thread schedules. Needs the nightly toolchain's miri component.
+miri:
+	MIRIFLAGS="-Zmiri-tree-borrows -Zmiri-ignore-leaks" cargo +nightly miri test -p exo_core --lib scheduler
+	MIRIFLAGS="-Zmiri-ignore-leaks -Zmiri-many-seeds=0..64" cargo +nightly miri test -p exo_core --lib scheduler::tests::helpers_on_plain_threads
 
 test-python: build
 	$(PY) -m pytest
