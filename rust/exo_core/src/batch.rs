@@ -269,7 +269,6 @@ fn step_group(
     for (env, &a) in envs.iter_mut().zip(actions) {
         env.begin_step(a as f64)?;
     }
-    let substeps = envs[0].substeps();
     let mut commands = [0.0f64; GROUP];
     let mut active = [false; GROUP];
     loop {
@@ -284,17 +283,24 @@ fn step_group(
         if !any {
             break;
         }
-        let mut plants: [Option<&mut Plant>; LANES] = Default::default();
-        let mut held = [0.0; LANES];
-        let mut count = 0;
-        for (k, env) in envs.iter_mut().enumerate() {
-            if active[k] {
-                plants[count] = Some(env.plant_mut());
-                held[count] = commands[k];
-                count += 1;
+        // Plants with the same number of physics steps per period run in lockstep (a batch of
+        // configurations may mix them; a batch of one configuration is one pass).
+        let mut pending = active;
+        while let Some(first) = pending.iter().position(|&p| p) {
+            let substeps = envs[first].substeps();
+            let mut plants: [Option<&mut Plant>; LANES] = Default::default();
+            let mut held = [0.0; LANES];
+            let mut count = 0;
+            for (k, env) in envs.iter_mut().enumerate() {
+                if pending[k] && env.substeps() == substeps {
+                    pending[k] = false;
+                    plants[count] = Some(env.plant_mut());
+                    held[count] = commands[k];
+                    count += 1;
+                }
             }
+            Plant::run_slots(&mut plants, &held, substeps);
         }
-        Plant::run_slots(&mut plants, &held, substeps);
         for (k, env) in envs.iter_mut().enumerate() {
             if active[k] {
                 env.end_period();
@@ -464,6 +470,44 @@ mod tests {
             BatchEnv::from_configs(vec![config(), hip]).unwrap().len(),
             2
         );
+    }
+
+    #[test]
+    fn configurations_with_different_physics_steps_each_step_their_own() {
+        let fine = EnvConfig {
+            physics_substeps: 20,
+            ..config()
+        };
+        let configs = vec![config(), fine.clone(), config(), fine];
+        let mut batch = BatchEnv::from_configs(configs.clone()).unwrap();
+        let dim = batch.observation_dim();
+        let mut out = Out::new(&batch);
+        batch.reset(Some(7), &mut out.obs).unwrap();
+        let mut singles: Vec<(ForceEnv, Vec<f32>)> = configs
+            .into_iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let mut env = ForceEnv::new(c).unwrap();
+                let mut sobs = vec![0.0; dim];
+                env.reset(Some(7 + i as u64), &[], &mut sobs).unwrap();
+                (env, sobs)
+            })
+            .collect();
+        for k in 0..40 {
+            let actions = vec![0.3 * (k as f32 * 0.1).sin(); 4];
+            out.step(&mut batch, &actions).unwrap();
+            for (i, (env, sobs)) in singles.iter_mut().enumerate() {
+                let r = env.step(actions[i] as f64, sobs).unwrap();
+                if r.terminated || r.truncated {
+                    env.reset(None, &[], sobs).unwrap();
+                }
+                assert_eq!(
+                    &out.obs[i * dim..(i + 1) * dim],
+                    &sobs[..],
+                    "env {i} step {k}"
+                );
+            }
+        }
     }
 
     #[test]
