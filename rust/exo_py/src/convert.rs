@@ -43,7 +43,7 @@ fn value_at(obj: &Bound<'_, PyAny>, name: &str, depth: usize) -> PyResult<Value>
     if obj.is_none() {
         return Ok(Value::None);
     }
-    if obj.is_instance_of::<PyBool>() || matches!(type_name(obj).as_str(), "bool" | "bool_") {
+    if obj.is_instance_of::<PyBool>() {
         return Ok(Value::Bool(obj.extract::<bool>()?));
     }
     if obj.is_instance_of::<PyInt>() {
@@ -58,6 +58,11 @@ fn value_at(obj: &Bound<'_, PyAny>, name: &str, depth: usize) -> PyResult<Value>
     }
     if let Ok(s) = obj.cast::<PyString>() {
         return Ok(Value::Str(s.to_string()));
+    }
+    // numpy's bool is neither a Python bool nor an int (checked after the common types, so
+    // that a plain float, as every step's action is, costs no type-name lookup).
+    if matches!(type_name(obj).as_str(), "bool" | "bool_") {
+        return Ok(Value::Bool(obj.extract::<bool>()?));
     }
     if let Ok(m) = obj.cast::<PyDict>() {
         return map(m.as_any(), name, depth);
