@@ -20,8 +20,10 @@
 //! - **excitation**: a secant is used only while the cable has been pulled through the whole
 //!   window (every step's travel positive) by at least `min_secant` metres in it;
 //! - **loading branch**: only after `settle_travel` of pulling since the last reversal (the
-//!   friction's dead band after a reversal has the stiffer pre-sliding slope) and with the
-//!   reading above `slack_force` (frozen while the cable is slack);
+//!   friction's dead band after a reversal has the stiffer pre-sliding slope; with
+//!   `start_loading` the start counts as past it, the episode beginning at the end of the
+//!   pre-tensioning pull) and with the reading above `slack_force` (frozen while the cable is
+//!   slack);
 //! - **bounds and safe start**: the estimate starts at the nominal value and stays within
 //!   `[min_ratio, max_ratio]` times it.
 //!
@@ -53,6 +55,10 @@ pub struct EstimatorSettings {
     pub max_ratio: f64,
     /// Prior standard deviation of the estimate relative to `nominal`.
     pub prior: f64,
+    /// Whether the start (and every reset) counts as past the dead band, the cable already
+    /// being pulled: true for an episode that begins at the end of the environment's
+    /// pre-tensioning pull; a reversal before the first secant resets it as any other.
+    pub start_loading: bool,
     /// Nominal force-sensor cut-off (Hz) and delay (s) the travel is aligned with.
     pub sensor_cutoff: f64,
     pub sensor_delay: f64,
@@ -69,7 +75,8 @@ impl Default for EstimatorSettings {
             slack_force: 2.0,
             min_ratio: 0.25,
             max_ratio: 4.0,
-            prior: 0.5,
+            prior: 3.0,
+            start_loading: true,
             sensor_cutoff: 300.0,
             sensor_delay: 1.0e-3,
         }
@@ -147,7 +154,11 @@ impl StiffnessEstimator {
         self.filtered = 0.0;
         self.delayed.fill(0.0);
         self.history.clear();
-        self.pulled_since_reversal = 0.0;
+        self.pulled_since_reversal = if self.settings.start_loading {
+            self.settings.settle_travel
+        } else {
+            0.0
+        };
         self.theta = 1.0;
         self.variance = self.settings.prior * self.settings.prior;
         self.updates = 0;

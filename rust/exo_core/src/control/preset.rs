@@ -168,13 +168,13 @@ const FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
 
 /// `dob_ffpd_adaptive_robust`: overrides of `dob_ffpd_adaptive` from `python -m baselines.tune --robust`.
 const DOB_FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 3.62),
+    ("pole1", 2.83),
     ("pole_imag", 139.0),
     ("tau_d", 0.004),
     ("tau_q", 0.003),
     ("q_order", 2.0),
-    ("pole2", 97.24),
-    ("pole3", 97.24),
+    ("pole2", 97.635),
+    ("pole3", 97.635),
 ];
 
 /// The stiffness estimator of the adaptive presets (`control::estimator`).
@@ -183,7 +183,12 @@ const ESTIMATOR: &[(&str, f64)] = &[
     ("estimator_window", 16.0),
     ("estimator_min_secant", 1.0e-4),
     ("estimator_settle_travel", 5.0e-4),
+    ("estimator_prior", 3.0),
 ];
+/// The DOB of the adaptive and oracle DOB+FFPD: overrides of the tuned DOB, off while the cable
+/// is slack and restarted when it is taut again. A held estimate of the loaded loop can hold the
+/// cable slack for good once K̂ moves (soft springs: docs/controllers.md).
+const DOB_RESTART: &[(&str, f64)] = &[("slack_restart", 1.0)];
 /// PID/PID with the outer gains scaled from the tuned preset's until the broad peak lags by the
 /// paper's 0.1 s (Fig. 10), the one figure the protocol fits.
 const PID_PID_PAPER: &[(&str, f64)] = &[
@@ -235,17 +240,13 @@ pub fn defaults(preset: &str) -> Result<Vec<(&'static str, f64)>> {
         "ffpd_robust" => with_overrides(&[FFPD], FFPD_ROBUST),
         "dob_ffpd_robust" => with_overrides(&[DOB_FFPD, DOB], DOB_FFPD_ROBUST),
         "ffpd_adaptive_robust" => with_overrides(&[FFPD, ESTIMATOR], FFPD_ADAPTIVE_ROBUST),
-        "dob_ffpd_adaptive_robust" => {
-            with_overrides(&[DOB_FFPD, DOB, ESTIMATOR], DOB_FFPD_ADAPTIVE_ROBUST)
-        }
+        "dob_ffpd_adaptive_robust" => with_overrides(
+            &[DOB_FFPD, DOB, ESTIMATOR],
+            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
+        ),
         "ffpd_oracle" => FFPD.to_vec(),
-        "dob_ffpd_oracle" => DOB_FFPD.iter().chain(DOB).copied().collect(),
-        "dob_ffpd_adaptive" => DOB_FFPD
-            .iter()
-            .chain(DOB)
-            .chain(ESTIMATOR)
-            .copied()
-            .collect(),
+        "dob_ffpd_oracle" => with_overrides(&[DOB_FFPD, DOB], DOB_RESTART),
+        "dob_ffpd_adaptive" => with_overrides(&[DOB_FFPD, DOB, ESTIMATOR], DOB_RESTART),
         other => {
             return Err(Error::Unknown {
                 kind: "controller preset",
@@ -416,6 +417,7 @@ fn estimator(s: &Settings, dt: f64) -> Result<StiffnessEstimator> {
         window: check_integer("estimator_window", s.get("estimator_window"), 1.0, 1000.0)? as usize,
         min_secant: s.get("estimator_min_secant"),
         settle_travel: s.get("estimator_settle_travel"),
+        prior: s.get("estimator_prior"),
         ..EstimatorSettings::default()
     };
     StiffnessEstimator::new(settings, model.sheave_radius, dt)

@@ -143,6 +143,7 @@ impl ForceEnv {
             let nominal = NominalModel::paper();
             let settings = EstimatorSettings {
                 nominal: nominal.stiffness,
+                start_loading: config.pretension.is_some(),
                 ..EstimatorSettings::default()
             };
             Some(Box::new(StiffnessEstimator::new(
