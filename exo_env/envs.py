@@ -241,6 +241,8 @@ def _observation_table() -> str:
             "per_preview": ", one per ``preview`` horizon",
             "travel": ", with ``observe_travel``",
             "base": ", residual environments with ``observe_base``",
+            "stiffness": ", with ``observe_stiffness``",
+            "friction": ", with ``observe_friction``",
         }.get(spec["presence"], "")
         if spec["presence"] == "per_preview":
             name = f"``{spec['name']}<ms>ms``"

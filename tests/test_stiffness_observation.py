@@ -1,4 +1,4 @@
-"""``observe_stiffness`` adds the online stiffness estimate to the observation."""
+"""``observe_stiffness`` and ``observe_friction`` add the online estimates to the observation."""
 
 from __future__ import annotations
 
@@ -41,11 +41,35 @@ def test_the_estimate_is_observed_and_moves_toward_the_truth():
     assert obs[-2] * 1e4 == start
 
 
+def test_the_friction_estimate_is_observed_and_finds_the_dead_band():
+    env = gym.make(
+        "exo_env/BowdenForce-v0",
+        observe_friction=True,
+        params={"mu_theta": 0.8, "spring_stiffness": 2e4},
+    )
+    names = env.unwrapped.observation_names
+    assert names[-2:] == ["hysteresis_width", "mu_theta_estimate"]
+    scale = env.unwrapped.observation_scales[-2]
+    obs, info = env.reset(seed=5)
+    p = info["params"]
+    assert math.isclose(obs[-1], 0.56, rel_tol=1e-6)  # the nominal rig's μΘ
+    policy = make_policy("dob_ffpd_adaptive", env)
+    done = False
+    while not done:
+        action, _ = policy.predict(obs)
+        obs, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    truth = 2.0 * math.sinh(p["mu_theta"]) / (2.0 * p["cable_ea_over_l"])
+    assert abs(obs[-2] * scale / truth - 1.0) < 0.15, (obs[-2] * scale, truth)
+    # With the nominal cable, μΘ follows.
+    assert abs(obs[-1] - 0.8) < 0.1, obs[-1]
+
+
 def test_docs_identification_md_matches_a_rerun():
     from pathlib import Path
 
     from baselines import identification
 
     doc = Path(__file__).resolve().parent.parent / "docs" / "identification.md"
-    errors = identification.first_cycle_errors("dob_ffpd_adaptive_robust", 128)
+    errors = identification.estimate_errors("dob_ffpd_adaptive_robust", 128)
     assert identification.report("dob_ffpd_adaptive_robust", errors) == doc.read_text()

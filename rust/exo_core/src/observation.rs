@@ -22,6 +22,9 @@ pub const TRAVEL_SCALE: f64 = 1.0;
 /// Observation scale of stiffnesses (N/m), the nominal spring's.
 pub const STIFFNESS_SCALE: f64 = 1.0e4;
 
+/// Observation scale of the friction's dead band per newton (m/N).
+pub const HYSTERESIS_SCALE: f64 = 1.0e-5;
+
 /// The bound of an entry that is only known to be finite (the scaled quantities are O(1) in use).
 pub const UNBOUNDED: f64 = 1.0e6;
 
@@ -52,6 +55,9 @@ pub struct Quantities<'a> {
     pub base_command: f64,
     /// The online loading-branch stiffness estimate (N/m) and its standard deviation.
     pub stiffness: (f64, f64),
+    /// The online estimate of the friction's dead band per newton (m/N) and the `μΘ` it gives
+    /// with the nominal cable stiffness.
+    pub hysteresis: (f64, f64),
 }
 
 /// When an entry is part of the observation.
@@ -67,6 +73,8 @@ pub enum Presence {
     Base,
     /// With the `observe_stiffness` option.
     Estimate,
+    /// With the `observe_friction` option.
+    Friction,
 }
 
 /// One row of the observation's declaration.
@@ -107,11 +115,8 @@ macro_rules! entries {
                     i += 1;
                 };
                 match SPEC.presence {
-                    Presence::Always => put(0.0),
                     Presence::PerPreview => options.preview.iter().for_each(|&h| put(h)),
-                    Presence::Travel => if options.travel { put(0.0) },
-                    Presence::Base => if options.base { put(0.0) },
-                    Presence::Estimate => if options.estimate { put(0.0) },
+                    other => if options.has(other) { put(0.0) },
                 }
             })*
         }
@@ -254,6 +259,24 @@ entries![
         bound: UNBOUNDED,
         value: |q, _| q.stiffness.1,
     },
+    EntrySpec {
+        name: "hysteresis_width",
+        doc: "online estimate of the friction's dead band per newton at a reversal (control::hysteresis)",
+        unit: "m/N",
+        scale: HYSTERESIS_SCALE,
+        presence: Presence::Friction,
+        bound: UNBOUNDED,
+        value: |q, _| q.hysteresis.0,
+    },
+    EntrySpec {
+        name: "mu_theta_estimate",
+        doc: "the capstan exponent μΘ read from the dead band with the nominal cable stiffness",
+        unit: "-",
+        scale: 1.0,
+        presence: Presence::Friction,
+        bound: UNBOUNDED,
+        value: |q, _| q.hysteresis.1,
+    },
 ];
 
 /// Which optional entries an observation has.
@@ -267,19 +290,44 @@ pub struct LayoutOptions {
     pub base: bool,
     /// Whether the stiffness estimate is observed.
     pub estimate: bool,
+    /// Whether the friction estimate is observed.
+    pub friction: bool,
 }
 
 impl LayoutOptions {
+    /// Whether entries of `presence` are part of the observation (per-preview entries: whether
+    /// there is a horizon).
+    #[inline(always)]
+    pub fn has(&self, presence: Presence) -> bool {
+        match presence {
+            Presence::Always => true,
+            Presence::PerPreview => !self.preview.is_empty(),
+            Presence::Travel => self.travel,
+            Presence::Base => self.base,
+            Presence::Estimate => self.estimate,
+            Presence::Friction => self.friction,
+        }
+    }
+
+    /// Switches the optional entries of `presence` on (not per-preview ones, which need their
+    /// horizons).
+    fn enable(&mut self, presence: Presence) {
+        match presence {
+            Presence::Always | Presence::PerPreview => {}
+            Presence::Travel => self.travel = true,
+            Presence::Base => self.base = true,
+            Presence::Estimate => self.estimate = true,
+            Presence::Friction => self.friction = true,
+        }
+    }
+
     /// Length of the observation (without building the layout).
     pub fn dim(&self) -> usize {
         ENTRIES
             .iter()
             .map(|s| match s.presence {
-                Presence::Always => 1,
                 Presence::PerPreview => self.preview.len(),
-                Presence::Travel => usize::from(self.travel),
-                Presence::Base => usize::from(self.base),
-                Presence::Estimate => usize::from(self.estimate),
+                other => usize::from(self.has(other)),
             })
             .sum()
     }
@@ -338,10 +386,8 @@ impl ObservationLayout {
                         .iter()
                         .map(|&horizon| Slot { spec, horizon }),
                 ),
-                Presence::Travel if options.travel => slots.push(Slot { spec, horizon: 0.0 }),
-                Presence::Base if options.base => slots.push(Slot { spec, horizon: 0.0 }),
-                Presence::Estimate if options.estimate => slots.push(Slot { spec, horizon: 0.0 }),
-                Presence::Travel | Presence::Base | Presence::Estimate => {}
+                other if options.has(other) => slots.push(Slot { spec, horizon: 0.0 }),
+                _ => {}
             }
         }
         let find = |name: &str| {
@@ -392,13 +438,9 @@ impl ObservationLayout {
                     Error::invalid("observation_names", format!("bad preview entry `{name}`"))
                 })?;
                 options.preview.push(ms as f64 / 1000.0);
-            } else if name == "travel" {
-                options.travel = true;
-            } else if name == "base_command" {
-                options.base = true;
-            } else if name == "stiffness_estimate" || name == "stiffness_std" {
-                options.estimate = true;
-            } else if !ENTRIES.iter().any(|s| s.name == name) {
+            } else if let Some(spec) = ENTRIES.iter().find(|s| s.name == name) {
+                options.enable(spec.presence);
+            } else {
                 return Err(Error::Unknown {
                     kind: "observation entry",
                     name: name.to_string(),

@@ -403,6 +403,7 @@ fn observation_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
                 exo_core::observation::Presence::Travel => "travel",
                 exo_core::observation::Presence::Base => "base",
                 exo_core::observation::Presence::Estimate => "stiffness",
+                exo_core::observation::Presence::Friction => "friction",
             };
             d.set_item("presence", presence)?;
             Ok(d)

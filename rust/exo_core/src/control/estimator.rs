@@ -104,17 +104,75 @@ impl EstimatorSettings {
 /// Travel scale of the normalised regression (m): the regressor is `Δx / TRAVEL`.
 const TRAVEL: f64 = 1.0e-3;
 
+/// The motor-end cable travel from the encoder, aligned with the force reading: the speed
+/// integrated times the sheave radius, passed through the force sensor's nominal low-pass and
+/// delay, so that a travel and the reading taken with it belong together. The low-pass is the
+/// continuous one-pole discretised with a first-order hold (the travel is piecewise linear
+/// between encoder readings), so that it lags a ramp by `1/(2π f_c)` as the sensor does; a
+/// zero-order hold at the control rate would lag it by a third of that at 300 Hz and 1 kHz.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlignedTravel {
+    dt: f64,
+    sheave_radius: f64,
+    /// `y_k = pole·y_{k−1} + b0·x_k + b1·x_{k−1}`.
+    pole: f64,
+    b0: f64,
+    b1: f64,
+    travel: f64,
+    filtered: f64,
+    delayed: Vec<f64>,
+}
+
+impl AlignedTravel {
+    /// At sample time `dt` (s), for a sheave of `sheave_radius` (m) and a sensor of nominal
+    /// `cutoff` (Hz) and `delay` (s).
+    pub fn new(sheave_radius: f64, cutoff: f64, delay: f64, dt: f64) -> Result<Self> {
+        check_range("sheave_radius", sheave_radius, 1e-3, 0.2)?;
+        check_range("dt", dt, 1e-5, 1.0)?;
+        check_range("estimator_sensor_cutoff", cutoff, 1.0, 1e5)?;
+        check_range("estimator_sensor_delay", delay, 0.0, 0.05)?;
+        let a = std::f64::consts::TAU * cutoff * dt;
+        let pole = (-a).exp();
+        let b0 = 1.0 - (1.0 - pole) / a;
+        Ok(Self {
+            dt,
+            sheave_radius,
+            pole,
+            b0,
+            b1: 1.0 - pole - b0,
+            travel: 0.0,
+            filtered: 0.0,
+            delayed: vec![0.0; (delay / dt).round() as usize + 1],
+        })
+    }
+
+    /// Back to zero travel.
+    pub fn reset(&mut self) {
+        self.travel = 0.0;
+        self.filtered = 0.0;
+        self.delayed.fill(0.0);
+    }
+
+    /// Feeds one control period's encoder speed (rad/s); returns this period's travel step (m)
+    /// and the aligned travel (m).
+    pub fn update(&mut self, speed: f64) -> (f64, f64) {
+        let step = speed * self.sheave_radius * self.dt;
+        let previous = self.travel;
+        self.travel += step;
+        self.filtered = self.pole * self.filtered + self.b0 * self.travel + self.b1 * previous;
+        self.delayed.rotate_left(1);
+        let last = self.delayed.len() - 1;
+        self.delayed[last] = self.filtered;
+        (step, self.delayed[0])
+    }
+}
+
 /// The estimator's state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StiffnessEstimator {
     settings: EstimatorSettings,
-    dt: f64,
-    sheave_radius: f64,
-    alpha: f64,
-    /// Motor-end travel (m), its aligned copy and the aligned history (newest last).
-    travel: f64,
-    filtered: f64,
-    delayed: Vec<f64>,
+    travel: AlignedTravel,
+    /// The aligned travel and force history (newest last).
     history: Vec<(f64, f64)>,
     pulled_since_reversal: f64,
     /// Estimate relative to `nominal`, and its variance.
@@ -127,17 +185,15 @@ impl StiffnessEstimator {
     /// An estimator at sample time `dt` (s) for a sheave of `sheave_radius` (m).
     pub fn new(settings: EstimatorSettings, sheave_radius: f64, dt: f64) -> Result<Self> {
         settings.validate()?;
-        check_range("sheave_radius", sheave_radius, 1e-3, 0.2)?;
-        check_range("dt", dt, 1e-5, 1.0)?;
-        let delay = (settings.sensor_delay / dt).round() as usize;
+        let travel = AlignedTravel::new(
+            sheave_radius,
+            settings.sensor_cutoff,
+            settings.sensor_delay,
+            dt,
+        )?;
         let mut e = Self {
             settings,
-            dt,
-            sheave_radius,
-            alpha: 1.0 - (-std::f64::consts::TAU * settings.sensor_cutoff * dt).exp(),
-            travel: 0.0,
-            filtered: 0.0,
-            delayed: vec![0.0; delay + 1],
+            travel,
             history: Vec::with_capacity(settings.window + 1),
             pulled_since_reversal: 0.0,
             theta: 1.0,
@@ -150,9 +206,7 @@ impl StiffnessEstimator {
 
     /// Back to the nominal value, no history.
     pub fn reset(&mut self) {
-        self.travel = 0.0;
-        self.filtered = 0.0;
-        self.delayed.fill(0.0);
+        self.travel.reset();
         self.history.clear();
         self.pulled_since_reversal = if self.settings.start_loading {
             self.settings.settle_travel
@@ -181,19 +235,12 @@ impl StiffnessEstimator {
 
     /// Feeds one control period's measurement.
     pub fn update(&mut self, m: &Measurement) {
-        let step = m.speed * self.sheave_radius * self.dt;
-        self.travel += step;
+        let (step, aligned) = self.travel.update(m.speed);
         if step > 0.0 {
             self.pulled_since_reversal += step;
         } else if step < 0.0 {
             self.pulled_since_reversal = 0.0;
         }
-        // Align the travel with the force reading: the sensor's nominal low-pass, then its delay.
-        self.filtered += self.alpha * (self.travel - self.filtered);
-        self.delayed.rotate_left(1);
-        let last = self.delayed.len() - 1;
-        self.delayed[last] = self.filtered;
-        let aligned = self.delayed[0];
         if self.history.len() > self.settings.window {
             self.history.remove(0);
         }

@@ -14,6 +14,7 @@ pub mod dob;
 pub mod estimator;
 pub mod ffpd;
 pub mod filters;
+pub mod hysteresis;
 pub mod pid;
 pub mod preset;
 

@@ -168,13 +168,13 @@ const FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
 
 /// `dob_ffpd_adaptive_robust`: overrides of `dob_ffpd_adaptive` from `python -m baselines.tune --robust`.
 const DOB_FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 2.83),
+    ("pole1", 2.21),
     ("pole_imag", 139.0),
     ("tau_d", 0.004),
     ("tau_q", 0.003),
     ("q_order", 2.0),
-    ("pole2", 97.635),
-    ("pole3", 97.635),
+    ("pole2", 97.945),
+    ("pole3", 97.945),
 ];
 
 /// The stiffness estimator of the adaptive presets (`control::estimator`).

@@ -135,6 +135,10 @@ crate::options_table! {
         /// Whether the observation carries an online estimate of the load path's stiffness and
         /// its standard deviation (`control::estimator`, started from the nominal spring's).
         observe_stiffness: bool = false, Bounds::NONE, "";
+        /// Whether the observation carries an online estimate of the friction's hysteresis: its
+        /// dead band per newton and the `μΘ` it gives with the nominal cable stiffness
+        /// (`control::hysteresis`).
+        observe_friction: bool = false, Bounds::NONE, "";
         /// Pre-tensioning at reset: `True` (the rig's 5 N at 0.2 r/min), `False` (a slack cable
         /// at rest), or a dict of the pretension options.
         pretension: Option<Pretension> = Some(Pretension::default()), Bounds::NONE, "";
@@ -335,6 +339,7 @@ impl EnvConfig {
             travel: self.observe_travel,
             base: self.observes_base(),
             estimate: self.observe_stiffness,
+            friction: self.observe_friction,
         }
     }
 

@@ -14,15 +14,14 @@
 //! - `residual`: the base controller of a residual environment.
 
 pub mod config;
+mod estimates;
 mod pretension;
 mod residual;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::estimator::{EstimatorSettings, StiffnessEstimator};
-use crate::control::{preset, Controller};
-use crate::control::{Measurement, NominalModel};
+use crate::control::{preset, Controller, Measurement};
 use crate::delay::DelayLine;
 use crate::error::{check_range, Error, Result};
 use crate::observation::{ObservationLayout, Quantities};
@@ -78,8 +77,8 @@ pub struct StepOutcome {
 pub struct ForceEnv {
     config: ValidConfig,
     base: Option<Box<dyn Controller>>,
-    /// The online stiffness estimator, with `observe_stiffness`.
-    estimator: Option<Box<StiffnessEstimator>>,
+    /// The online estimators, with `observe_stiffness` or `observe_friction`.
+    estimates: Option<Box<estimates::OnlineEstimates>>,
     base_next: f64,
     scratch: Vec<f32>,
     master: ChaCha8Rng,
@@ -139,28 +138,14 @@ impl ForceEnv {
         let params = config.params;
         let plant = Plant::new(&params, config.physics_dt())?;
         let base_slot = config.layout().index("base_command");
-        let estimator = if config.observe_stiffness {
-            let nominal = NominalModel::paper();
-            let settings = EstimatorSettings {
-                nominal: nominal.stiffness,
-                start_loading: config.pretension.is_some(),
-                ..EstimatorSettings::default()
-            };
-            Some(Box::new(StiffnessEstimator::new(
-                settings,
-                nominal.sheave_radius,
-                config.control_dt,
-            )?))
-        } else {
-            None
-        };
+        let estimates = estimates::OnlineEstimates::new(&config)?;
         let reference = match &config.reference {
             ReferenceSpec::Fixed(r) => r.clone(),
             ReferenceSpec::Multisine { .. } => Reference::Constant(0.0),
         };
         Ok(Self {
             base,
-            estimator,
+            estimates,
             base_next: 0.0,
             scratch: vec![0.0; config.observation_dim()],
             encoder: Encoder::new(&params, 0.0),
@@ -273,8 +258,8 @@ impl ForceEnv {
             base.set_plant(&self.params)?;
             base.reset();
         }
-        if let Some(estimator) = self.estimator.as_mut() {
-            estimator.reset();
+        if let Some(estimates) = self.estimates.as_mut() {
+            estimates.reset();
         }
         self.write_obs(obs);
         self.observe_base(obs);
@@ -350,8 +335,8 @@ impl ForceEnv {
         let ((s, c), (sd, cd)) = (self.phase, self.phase_step);
         self.phase = (s * cd + c * sd, c * cd - s * sd);
         self.refresh_reference();
-        if let Some(estimator) = self.estimator.as_mut() {
-            estimator.update(&Measurement {
+        if let Some(estimates) = self.estimates.as_mut() {
+            estimates.update(&Measurement {
                 force: self.info.force_measured,
                 reference: self.reference_now,
                 speed: self.info.speed_measured,
@@ -485,9 +470,13 @@ impl ForceEnv {
             phase: self.phase,
             base_command: self.base_next * RATED_SPEED,
             stiffness: self
-                .estimator
+                .estimates
                 .as_ref()
-                .map_or((0.0, 0.0), |e| (e.stiffness(), e.std())),
+                .map_or((0.0, 0.0), |e| e.stiffness()),
+            hysteresis: self
+                .estimates
+                .as_ref()
+                .map_or((0.0, 0.0), |e| e.hysteresis()),
         };
         self.config.layout().write(&q, obs);
     }

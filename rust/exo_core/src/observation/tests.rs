@@ -9,6 +9,7 @@ fn names_and_scales_follow_the_options() {
         travel: true,
         base: true,
         estimate: true,
+        friction: true,
     });
     assert_eq!(
         layout.names(),
@@ -29,6 +30,8 @@ fn names_and_scales_follow_the_options() {
             "base_command",
             "stiffness_estimate",
             "stiffness_std",
+            "hysteresis_width",
+            "mu_theta_estimate",
         ]
     );
     assert_eq!(layout.scales().len(), layout.dim());
@@ -47,6 +50,7 @@ fn the_decoder_reads_what_the_writer_wrote() {
             travel: true,
             base: true,
             estimate: true,
+            friction: true,
         },
     ] {
         let layout = ObservationLayout::new(&options);
@@ -62,6 +66,7 @@ fn the_decoder_reads_what_the_writer_wrote() {
             phase: (0.6, 0.8),
             base_command: 1.0,
             stiffness: (8000.0, 300.0),
+            hysteresis: (6.0e-6, 0.6),
         };
         let mut obs = vec![0.0; layout.dim()];
         layout.write(&q, &mut obs);
@@ -82,6 +87,7 @@ fn the_writer_puts_each_entry_where_the_layout_names_it() {
         travel: true,
         base: true,
         estimate: true,
+        friction: true,
     });
     let reference = Reference::knee();
     let q = Quantities {
@@ -95,6 +101,7 @@ fn the_writer_puts_each_entry_where_the_layout_names_it() {
         phase: (0.28, 0.96),
         base_command: 2.0,
         stiffness: (12000.0, 150.0),
+        hysteresis: (4.0e-6, 0.4),
     };
     let mut obs = vec![f32::NAN; layout.dim()];
     layout.write(&q, &mut obs);
