@@ -80,7 +80,8 @@ class ControllerPolicy:
     def set_plant(self, params: Sequence[Mapping[str, float]]) -> None:
         """Tells the i-th controller of the batch its episode's true plant, ``params[i]`` (as an
         environment's ``params(i)`` or reset info gives them), after each reset. Only the
-        oracle presets (``*_oracle``, not deployable) use it; the others ignore it."""
+        oracle presets (``*_oracle``, ``*_oracle_robust``, not deployable) use it; the others
+        ignore it."""
         if len(self._controllers) != len(params):
             self._controllers.resize(len(params))
             self._controllers.reset()

@@ -47,6 +47,7 @@ DEFAULT_POLICIES = (
     "baseline:dob_ffpd_adaptive_robust",
     "baseline:ffpd_oracle",
     "baseline:dob_ffpd_oracle",
+    "baseline:dob_ffpd_oracle_robust",
     "pretrained:residual_ppo",
     "pretrained:pure_ppo",
 )

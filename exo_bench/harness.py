@@ -46,6 +46,7 @@ PRESET_LABELS = {
     "dob_ffpd_adaptive_robust": "DOB+FFPD adaptive robust",
     "ffpd_oracle": "FFPD oracle",
     "dob_ffpd_oracle": "DOB+FFPD oracle",
+    "dob_ffpd_oracle_robust": "DOB+FFPD oracle robust",
 }
 
 
@@ -168,7 +169,7 @@ def baseline_policy(name: str, env_id: str = "exo_env/BowdenForce-v0") -> Policy
         env_id=env_id,
         env_kwargs={},
         predictor=_Preset(name),
-        kind="oracle" if name.endswith("_oracle") else "classical",
+        kind="oracle" if "_oracle" in name else "classical",
     )
 
 

@@ -25,7 +25,8 @@
 //! (`control::estimator`): the paper's per-spring re-design, done while they run.
 //! `ffpd_oracle` and `dob_ffpd_oracle` are the same (tuned) designs on the true plant (its
 //! velocity loop and loading-branch stiffness), told at each reset: not deployable, the
-//! reference for what perfect model knowledge buys.
+//! reference for what perfect model knowledge buys. `dob_ffpd_oracle_robust` is the oracle of
+//! `dob_ffpd_adaptive_robust`: its design on the true plant.
 
 use nalgebra::Complex;
 
@@ -60,6 +61,7 @@ pub const PRESETS: &[&str] = &[
     "dob_ffpd_robust",
     "ffpd_adaptive_robust",
     "dob_ffpd_adaptive_robust",
+    "dob_ffpd_oracle_robust",
 ];
 
 const P: &[(&str, f64)] = &[("kp", 0.431)];
@@ -245,6 +247,10 @@ pub fn defaults(preset: &str) -> Result<Vec<(&'static str, f64)>> {
             &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
         ),
         "ffpd_oracle" => FFPD.to_vec(),
+        "dob_ffpd_oracle_robust" => with_overrides(
+            &[DOB_FFPD, DOB],
+            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
+        ),
         "dob_ffpd_oracle" => with_overrides(&[DOB_FFPD, DOB], DOB_RESTART),
         "dob_ffpd_adaptive" => with_overrides(&[DOB_FFPD, DOB, ESTIMATOR], DOB_RESTART),
         other => {
