@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import ALGORITHMS, ConfigError, TrainConfig
+from exo_env.options import AGENT_KEYWORDS
 
 #: The shipped agents, one folder each.
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
@@ -71,6 +72,104 @@ class Model:
     def kind(self) -> str:
         """``"residual RL"`` (acting on a residual environment) or ``"pure RL"``."""
         return "residual RL" if "Residual" in self.config.env_id else "pure RL"
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """The agent's action, as SB3's ``predict`` (deterministic by default)."""
+        return self.predictor.predict(observation, state, episode_start, deterministic)
+
+    def agent_keywords(self) -> dict[str, Any]:
+        """The training values of the keywords that fix what the agent observes and what its
+        action does (:data:`exo_env.options.AGENT_KEYWORDS`), defaults filled in."""
+        from exo_env.vector import ENV_CLASSES
+
+        if self.env_id not in ENV_CLASSES:
+            raise ModelError(
+                f"{str(self.path)!r} was trained on {self.env_id!r}, not an exo-env environment "
+                f"({', '.join(sorted(ENV_CLASSES))})"
+            )
+        keywords = ENV_CLASSES[self.env_id].default_keywords()
+        keywords.update(self.env_kwargs)
+        return {k: keywords[k] for k in AGENT_KEYWORDS if k in keywords}
+
+    def check_env(self, env: Any) -> None:
+        """:class:`ModelError` naming the first keyword of ``env`` (a BowdenForce environment,
+        a vector of them or an SB3 VecEnv) whose value differs from the agent's training value,
+        with both values; also for an environment of another id."""
+        env_id = _env_id(env)
+        if env_id is not None and env_id != self.env_id:
+            raise ModelError(
+                f"{self.path.parent.name!r} was trained on {self.env_id!r}, not on {env_id!r}"
+            )
+        here = _keywords(env)
+        for key, trained in self.agent_keywords().items():
+            if key in here and _normal(here[key]) != _normal(trained):
+                raise ModelError(
+                    f"{self.path.parent.name!r} was trained with {key}={trained!r}, but the "
+                    f"environment has {key}={here[key]!r}: make it with "
+                    f"load_agent(...) or Model.make_env(), or pass {key}={trained!r}"
+                )
+
+    def make_env(self, **conditions: Any) -> Any:
+        """The environment the agent was trained for (``gym.make`` of its id with its training
+        keywords), with ``conditions`` (parameters, randomisation, reference, ...) updating
+        them; :class:`ModelError` if a condition changes one of
+        :data:`exo_env.options.AGENT_KEYWORDS`."""
+        import gymnasium as gym
+
+        import exo_env  # noqa: F401  (registers the environments)
+
+        trained = self.agent_keywords()
+        for key, value in conditions.items():
+            if key in trained and _normal(value) != _normal(trained[key]):
+                raise ModelError(
+                    f"{self.path.parent.name!r} was trained with {key}={trained[key]!r}; "
+                    f"{key}={value!r} would change what it observes or does"
+                )
+        return gym.make(self.env_id, **{**self.env_kwargs, **conditions})
+
+
+def _env_id(env: Any) -> str | None:
+    spec = getattr(getattr(env, "unwrapped", env), "spec", None)
+    if spec is not None and getattr(spec, "id", None):
+        return spec.id
+    return getattr(env, "env_id", None)
+
+
+def _keywords(env: Any) -> Mapping[str, Any]:
+    for candidate in (getattr(env, "unwrapped", None), env):
+        keywords = getattr(candidate, "keywords", None)
+        if isinstance(keywords, Mapping):
+            return keywords
+    raise ModelError(
+        f"cannot check a {type(env).__name__}: expected a BowdenForce environment, a vector "
+        "of them or exo_env's RustVecEnv"
+    )
+
+
+def _normal(value: Any) -> Any:
+    """Values compared as the environment reads them (a tuple as a list, 1 as 1.0)."""
+    if isinstance(value, (list, tuple)):
+        return [_normal(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _normal(v) for k, v in value.items()}
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def load_agent(name_or_path: str | Path, **conditions: Any) -> tuple[Model, Any]:
+    """A shipped agent (by name, :func:`pretrained_names`) or a trained one (the path of its
+    ``.zip``) with the environment it was trained for (:meth:`Model.make_env` with
+    ``conditions``)::
+
+        model, env = load_agent("residual_ppo")
+        obs, _ = env.reset(seed=0)
+        action, _ = model.predict(obs)
+    """
+    text = str(name_or_path)
+    path = pretrained(text) if text in pretrained_names() else Path(text)
+    model = load_model(path, source=None if path == Path(text) else text)
+    return model, model.make_env(**conditions)
 
 
 def pretrained_names() -> list[str]:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -113,6 +113,8 @@ class SavedModel(Protocol):
     kind: str
     predictor: Predictor
 
+    def check_env(self, env: Any) -> None: ...
+
 
 @dataclass
 class Policy:
@@ -126,6 +128,8 @@ class Policy:
             the conditions override ``reference``, ``params`` and ``randomize``.
         predictor: the object whose ``predict`` gives the actions.
         kind: ``"classical"``, ``"residual RL"`` or ``"pure RL"``.
+        check_env: for a trained model, raises if an environment's keywords differ from the
+            ones it was trained with (``agents.models.Model.check_env``).
     """
 
     label: str
@@ -135,6 +139,7 @@ class Policy:
     predictor: Predictor
     kind: str
     info: dict[str, Any] = field(default_factory=dict)
+    check_env: Callable[[Any], None] | None = None
 
     def predict(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
         actions, _ = self.predictor.predict(obs, episode_start=episode_start, deterministic=True)
@@ -151,6 +156,7 @@ class Policy:
             predictor=model.predictor,
             kind=model.kind,
             info={"algo": model.algo, "path": str(model.path)},
+            check_env=model.check_env,
         )
 
 
@@ -201,6 +207,11 @@ def bind(policy: Policy, env: Any) -> None:
     if isinstance(policy.predictor, _Preset):
         policy.predictor.bind(env)
         return
+    if policy.check_env is not None:
+        try:
+            policy.check_env(env)
+        except ValueError as err:
+            raise BenchError(str(err)) from None
     space = getattr(policy.predictor, "observation_space", None)
     expected = env.single_observation_space.shape
     if space is not None and space.shape != expected:

@@ -92,6 +92,9 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(
                 f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
             )
+        #: Every keyword of this environment with its value (the given ones, the rest at their
+        #: defaults), as an agent trained on it records them.
+        self.keywords: dict[str, Any] = {**self.default_keywords(), **options}
         if "reference" in options:
             options["reference"] = load_reference(options["reference"])
         self._core = _core.CoreEnv(residual="residual" in self._GROUPS, **options)
@@ -105,6 +108,11 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.dt: float = self._core.step_seconds
         self._seeded = False
         self._history: dict[str, list[float]] = {}
+
+    @classmethod
+    def default_keywords(cls) -> dict[str, Any]:
+        """Every keyword of this environment at its default."""
+        return {s["name"]: s["default"] for s in _core.env_specs() if s["group"] in cls._GROUPS}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -14,6 +14,24 @@ from typing import Any
 #: The reset options the environments accept.
 RESET_OPTIONS = ("params",)
 
+#: The environment keywords that change what an agent observes or what its action does: an
+#: agent acts as trained only with its training values of these (the others — parameters,
+#: randomisation, reference, episode length, reward weights, pre-tensioning — set the conditions
+#: it is evaluated on).
+AGENT_KEYWORDS = (
+    "control_dt",
+    "action_repeat",
+    "preview",
+    "observe_travel",
+    "observe_stiffness",
+    "observe_friction",
+    "base",
+    "base_settings",
+    "residual_scale",
+    "observe_base",
+    "clip_command",
+)
+
 
 def reset_params(options: Any) -> dict[str, float] | None:
     """The ``params`` option of ``options`` (``None`` when absent or when ``options`` is);

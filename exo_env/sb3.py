@@ -66,6 +66,8 @@ class RustVecEnv(VecEnv):
         env_kwargs.pop("render_mode", None)
         self.env_id = env_id
         self._template = ENV_CLASSES[env_id](**env_kwargs)
+        #: The environments' keywords (``BowdenForceEnv.keywords``).
+        self.keywords = self._template.keywords
         self._batch = RustBatch(num_envs, self._template)
         self._user_attrs: list[dict[str, Any]] = [{} for _ in range(self._batch.num_envs)]
         super().__init__(

@@ -167,6 +167,8 @@ class BowdenForceVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = template.observation_names
         self.dt = template.dt
+        #: The first environment's keywords (``BowdenForceEnv.keywords``).
+        self.keywords = template.keywords
         self.render_mode = None
         self._all = np.ones(self.num_envs, dtype=bool)
         self._masks = {f"_{key}": self._all for key in INFO_KEYS}

@@ -236,3 +236,46 @@ def test_resume_keeps_the_run_command_and_lists_the_resumption(tmp_path):
     assert config["resumed_with"] == [
         f"python -m agents.train --resume {checkpoint} --no-progress --eval-episodes 2"
     ]
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+def test_the_model_cards_snippet_runs(name):
+    """The card's first code block, run as a reader runs it, completes an episode."""
+    import re
+    from pathlib import Path
+
+    card = Path(__file__).resolve().parent.parent / "agents/pretrained" / name / "README.md"
+    code = re.search(r"```python\n(.*?)```", card.read_text(), flags=re.S).group(1)
+    scope: dict = {}
+    exec(code, scope)  # noqa: S102 - the committed card's own example
+    assert scope["done"] and scope["env"].unwrapped.keywords == {
+        **scope["env"].unwrapped.default_keywords(),
+        **scope["model"].env_kwargs,
+    }
+
+
+def test_an_agent_refuses_an_environment_whose_keywords_differ():
+    import gymnasium as gym
+
+    from agents.models import ModelError, load_agent
+    from exo_bench.harness import BenchError, Policy, bind
+    from exo_env.sb3 import RustVecEnv
+    from exo_env.vector import BowdenForceVectorEnv
+
+    model, env = load_agent("residual_ppo", randomize=False, params={"mu_theta": 0.3})
+    assert env.unwrapped.keywords["residual_scale"] == 1.0
+    assert env.unwrapped.params["mu_theta"] == 0.3
+    model.check_env(env)
+    # The env's default residual_scale is 0.2: named with both values.
+    with pytest.raises(ModelError, match=r"residual_scale=1\.0.*residual_scale=0\.2"):
+        model.check_env(gym.make(ENV))
+    with pytest.raises(ModelError, match="observe_stiffness"):
+        model.check_env(RustVecEnv(ENV, 2, residual_scale=1.0, observe_stiffness=True))
+    with pytest.raises(ModelError, match="BowdenForce-v0"):
+        model.check_env(gym.make("exo_env/BowdenForce-v0"))
+    with pytest.raises(ModelError, match="action_repeat"):
+        model.make_env(action_repeat=2)
+    # The evaluation layer checks too.
+    policy = Policy.from_model(model, "pretrained:residual_ppo")
+    with pytest.raises(BenchError, match="base"):
+        bind(policy, BowdenForceVectorEnv(2, ENV, residual_scale=1.0, base="ffpd"))

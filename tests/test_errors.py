@@ -84,6 +84,16 @@ def _incompatible_model() -> None:
     run_policy(policy, Grid.from_dict({"seeds": 1, "heldout": 0}).conditions()[:1])
 
 
+def _agent_on(**env_kwargs) -> None:
+    """The shipped residual agent checked against an environment made by hand."""
+    import gymnasium as gym
+
+    from agents.models import load_agent
+
+    model, _ = load_agent("residual_ppo")
+    model.check_env(gym.make("exo_env/BowdenForceResidual-v0", **env_kwargs))
+
+
 def _cli(main: Callable[[list[str]], None], argv: list[str]) -> Callable[[], None]:
     return lambda: main(argv)
 
@@ -548,6 +558,14 @@ CASES = [
         lambda: _policy("dob_ffpd"),
         ValueError,
         r"unknown policy spec 'dob_ffpd'; expected baseline:PRESET",
+    ),
+    Case(
+        "agent-keyword",
+        "agent",
+        "residual_ppo on gym.make('exo_env/BowdenForceResidual-v0')",
+        lambda: _agent_on(),
+        ValueError,
+        r"trained with residual_scale=1\.0, but the environment has residual_scale=0\.2",
     ),
     Case(
         "bench-preset",
