@@ -24,7 +24,7 @@ from typing import Any
 
 from exo_bench import report
 from exo_bench.grid import Grid
-from exo_bench.harness import BenchError, Condition
+from exo_bench.harness import BenchError, Condition, Policy
 from exo_bench.metrics import nan_to_none
 from exo_bench.policies import REFERENCE_POLICY, load_policy
 from exo_env import training_ranges
@@ -127,6 +127,12 @@ def run_benchmark(
     """
     started = time.perf_counter()
     policies = [load_policy(s) for s in specs]
+    bases = residual_bases(policies)
+    specs = list(specs)
+    for spec in dict.fromkeys(bases.values()):
+        if spec not in [p.spec for p in policies]:
+            policies.append(load_policy(spec))
+            specs.append(spec)
     labels = [p.label for p in policies]
     if len(set(labels)) != len(labels):
         raise BenchError(f"policy labels must differ, got {labels}; name them with LABEL=SPEC")
@@ -158,6 +164,8 @@ def run_benchmark(
     traces = {label: t[keep[0]] for label, t in kept.items() if keep and keep[0] in t}
 
     reference_label = next((p.label for p in policies if p.spec == REFERENCE_POLICY), None)
+    by_spec = {p.spec: p.label for p in policies}
+    base_labels = {p.label: by_spec[bases[p.label]] for p in policies if p.label in bases}
     res = report.Results(rows, reference_label)
     report.write_csv(rows, out / "results.csv")
     figure_names = []
@@ -187,6 +195,7 @@ def run_benchmark(
             for p in policies
         ],
         "reference_policy": reference_label,
+        "residual_bases": base_labels,
         "best_deployable_policy": res.best_label,
         "grid": grid.as_dict(),
         "seeds": {
@@ -209,6 +218,20 @@ def run_benchmark(
     report.write_json(meta, out / "metadata.json")
     (out / "report.md").write_text(render_report(res, meta, figure_names))
     return meta
+
+
+def residual_bases(policies: Sequence[Policy]) -> dict[str, str]:
+    """For every residual agent, the spec of its base preset (``baseline:NAME``); an agent whose
+    base runs with changed settings (``base_settings``) has no preset to compare with."""
+    from exo_env import env_specs
+
+    default = next(s["default"] for s in env_specs() if s["name"] == "base")
+    out = {}
+    for p in policies:
+        if p.kind != "residual RL" or p.env_kwargs.get("base_settings"):
+            continue
+        out[p.label] = f"baseline:{p.env_kwargs.get('base', default)}"
+    return out
 
 
 def _jsonable(v: Any) -> Any:
@@ -248,6 +271,20 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
         "",
         report.markdown_summary(res),
         "",
+    ]
+    if meta.get("residual_bases"):
+        parts += [
+            "## Residual agents against their own base",
+            "",
+            "In each in-distribution grid cell, the paired difference of force RMSE over noise "
+            "seeds (agent − its base controller, the preset its environment adds the residual "
+            "to); a cell counts as significantly worse (better) when the 95 % Student-t interval "
+            "lies wholly above (below) zero.",
+            "",
+            report.markdown_against_base(res, meta["residual_bases"]),
+            "",
+        ]
+    parts += [
         "## Robustness to friction",
         "",
     ]

@@ -7,6 +7,7 @@ import json
 import math
 from collections import defaultdict
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -170,6 +171,66 @@ class Results:
     def cell(self, policy: str, metric: str = "rmse", **where: Any) -> tuple[float, float]:
         rows = self.select(policy, group="grid", **where)
         return mean_ci(list(seed_means(rows, metric).values())) if rows else (math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class CellDelta:
+    """A residual agent against its own base in one grid cell: the paired difference of RMSE
+    over noise seeds (agent − base) with its 95 % half-width."""
+
+    reference: str
+    spring_stiffness: float
+    mu_theta: float
+    mean: float
+    ci: float
+
+    @property
+    def worse(self) -> bool:
+        """Significantly worse than the base: the whole interval above zero."""
+        return self.mean - self.ci > 0.0
+
+    @property
+    def better(self) -> bool:
+        return self.mean + self.ci < 0.0
+
+
+def against_base(res: Results, agent: str, base: str) -> list[CellDelta]:
+    """``agent`` against ``base`` in every in-distribution grid cell both were run on."""
+    out = []
+    theirs = {(_grid_key(r), r["seed"]): r["rmse"] for r in res.select(base, group="grid")}
+    cells: dict[tuple, list[float]] = defaultdict(list)
+    for r in res.select(agent, group="grid", ood=False):
+        key = (_grid_key(r), r["seed"])
+        if key in theirs:
+            cells[_grid_key(r)].append(r["rmse"] - theirs[key])
+    for (reference, k, mu), diffs in sorted(cells.items()):
+        mean, ci = mean_ci(diffs)
+        out.append(CellDelta(reference, k, mu, mean, ci))
+    return out
+
+
+def markdown_against_base(res: Results, bases: dict[str, str]) -> str:
+    """For every residual agent (``bases``: agent label → its base's label), the
+    in-distribution grid cells where it is significantly worse or better than its own base."""
+    lines = [
+        "| agent | its base | cells | significantly worse | significantly better | "
+        "the worse cells (reference, μΘ, k_s: Δ RMSE) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for agent, base in bases.items():
+        if agent not in res.policies or base not in res.policies:
+            continue
+        deltas = against_base(res, agent, base)
+        worse = [d for d in deltas if d.worse]
+        listed = "; ".join(
+            f"{d.reference}, {d.mu_theta:g}, {d.spring_stiffness:g}: {d.mean:+.2f} ± {d.ci:.2f} N"
+            for d in worse
+        )
+        lines.append(
+            f"| {agent} | {base} | {len(deltas)} | {len(worse)} | "
+            f"{sum(d.better for d in deltas)} | {listed or '–'} |"
+        )
+    return "\n".join(lines)
 
 
 def markdown_summary(res: Results) -> str:

@@ -245,3 +245,42 @@ def test_cli_runs_a_grid_file_and_prints_the_table(tmp_path, capsys):
     assert "| mine | classical |" in out and "report.md" in out
     rows = (tmp_path / "run" / "results.csv").read_text().splitlines()
     assert len(rows) == 3
+
+
+def _row(policy, mu, seed, rmse, kind="classical"):
+    return {
+        "policy": policy,
+        "kind": kind,
+        "group": "grid",
+        "reference": "knee",
+        "mu_theta": mu,
+        "spring_stiffness": 1e4,
+        "seed": seed,
+        "ood": False,
+        "rmse": rmse,
+    }
+
+
+def test_residual_agents_are_compared_with_their_own_base_per_cell():
+    from exo_bench import report
+
+    rows = []
+    for seed, noise in enumerate([0.01, -0.02, 0.015, 0.0, -0.01]):
+        rows += [_row("base", 0.4, seed, 3.0 + noise), _row("base", 0.8, seed, 5.0 + noise)]
+        # Worse by 0.5 N at μΘ = 0.4 in every seed; no different at 0.8 (noise of both signs).
+        rows += [_row("agent", 0.4, seed, 3.5 + noise, "residual RL")]
+        rows += [_row("agent", 0.8, seed, 5.0 + 2 * noise, "residual RL")]
+    res = report.Results(rows, None)
+    deltas = {d.mu_theta: d for d in report.against_base(res, "agent", "base")}
+    assert deltas[0.4].worse and deltas[0.4].mean == pytest.approx(0.5)
+    assert not deltas[0.8].worse and not deltas[0.8].better
+    table = report.markdown_against_base(res, {"agent": "base"})
+    assert "| agent | base | 2 | 1 | 0 | knee, 0.4, 10000: +0.50" in table
+
+
+def test_a_residual_agents_base_joins_the_run_and_its_cells_are_reported(tmp_path):
+    grid = Grid.from_dict({**TINY, "heldout": 0})
+    meta = run_benchmark(["pretrained:residual_ppo"], grid, tmp_path, progress=False)
+    assert meta["residual_bases"] == {"residual_ppo": "DOB+FFPD"}
+    assert {p["label"] for p in meta["policies"]} == {"residual_ppo", "DOB+FFPD"}
+    assert "## Residual agents against their own base" in (tmp_path / "report.md").read_text()
