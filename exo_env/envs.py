@@ -52,7 +52,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     Per agent step: ``-error_weight · mean((F_ref − F)/force_scale)²`` over the held control
     periods (``F`` the true distal force), ``- rate_weight · (Δaction)²``, and
     ``- termination_penalty`` on a safety termination. The terms are in ``info`` as
-    ``reward_tracking``, ``reward_rate`` and ``reward_safety``.
+    ``reward_tracking``, ``reward_rate``, ``reward_safety`` and ``reward_residual`` (the
+    residual penalty of ``residual_weight``, 0 elsewhere).
 
     ## Starting State
 

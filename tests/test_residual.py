@@ -75,6 +75,21 @@ def test_the_residual_moves_the_command_by_alpha():
     assert info["command"] == pytest.approx(26.179938779914941)  # clipped to the servo's range
 
 
+def test_the_residual_penalty_is_minus_w_a_squared_and_zero_at_zero():
+    weighted = gym.make(RESIDUAL, residual_weight=0.5, **KWARGS)
+    plain = gym.make(RESIDUAL, **KWARGS)
+    weighted.reset(seed=3)
+    plain.reset(seed=3)
+    for a in (0.0, 0.2, -0.4):
+        action = np.array([a], np.float32)
+        _, r_w, _, _, info_w = weighted.step(action)
+        _, r_p, _, _, info_p = plain.step(action)
+        assert info_w["reward_residual"] == pytest.approx(-0.5 * float(action[0]) ** 2)
+        assert info_p["reward_residual"] == 0.0
+        assert r_w == r_p + info_w["reward_residual"]
+        assert info_w["force"] == info_p["force"]  # the penalty changes no physics
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

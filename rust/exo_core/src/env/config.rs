@@ -74,6 +74,9 @@ crate::options_table! {
         /// Whether the summed command is clipped to the servo's command range [−1, 1]; without,
         /// the servo's own speed limit saturates it.
         clip as "clip_command": bool = true, Bounds::NONE, "";
+        /// Weight `w` of the residual's penalty `−w a²` per agent step (0: none): it keeps the
+        /// agent at its base where correcting the base does not pay.
+        weight as "residual_weight": f64 = 0.0, Bounds::range(0.0, 1.0e3), "-";
     }
 }
 

@@ -63,6 +63,8 @@ pub struct StepInfo {
     pub reward_rate: f64,
     /// Safety part of the reward.
     pub reward_safety: f64,
+    /// Residual-penalty part of the reward (residual environments with `residual_weight`).
+    pub reward_residual: f64,
 }
 
 /// Result of one agent step.
@@ -253,6 +255,7 @@ impl ForceEnv {
         self.info.reward_tracking = 0.0;
         self.info.reward_rate = 0.0;
         self.info.reward_safety = 0.0;
+        self.info.reward_residual = 0.0;
         self.refresh_reference();
         if let Some(base) = self.base.as_mut() {
             base.set_plant(&self.params)?;
@@ -361,6 +364,7 @@ impl ForceEnv {
     /// Last phase of [`ForceEnv::step`]: rewards, episode end, observation.
     pub(crate) fn finish_step(&mut self, obs: &mut [f32]) -> StepOutcome {
         let Progress {
+            action: agent,
             applied: action,
             tracking,
             periods,
@@ -375,6 +379,10 @@ impl ForceEnv {
         } else {
             0.0
         };
+        let residual = match &self.config.residual {
+            Some(r) if r.weight > 0.0 => -r.weight * agent * agent,
+            _ => 0.0,
+        };
         self.last_action = action;
         self.steps += 1;
         let truncated = !terminated && self.steps >= self.max_steps;
@@ -382,10 +390,11 @@ impl ForceEnv {
         self.info.reward_tracking = tracking;
         self.info.reward_rate = rate;
         self.info.reward_safety = safety;
+        self.info.reward_residual = residual;
         self.write_obs(obs);
         self.observe_base(obs);
         StepOutcome {
-            reward: tracking + rate + safety,
+            reward: tracking + rate + safety + residual,
             terminated,
             truncated,
         }
