@@ -90,6 +90,23 @@ def test_the_residual_penalty_is_minus_w_a_squared_and_zero_at_zero():
         assert info_w["force"] == info_p["force"]  # the penalty changes no physics
 
 
+def test_the_gate_leaves_a_slack_cable_to_the_base():
+    # A slack cable at rest: the reading is below the gate, the residual is not applied.
+    gated = BowdenForceResidualEnv(residual_scale=0.5, residual_gate=2.0, pretension=False)
+    gated.reset(seed=0)
+    base = gated.base_command
+    _, _, _, _, info = gated.step(np.full(1, -0.4, dtype=np.float32))
+    assert info["force_measured"] < 2.0
+    assert info["command"] == pytest.approx(base * 26.179938779914941, rel=1e-12)
+    # Taut (pre-tensioned to 5 N): applied.
+    taut = BowdenForceResidualEnv(residual_scale=0.5, residual_gate=2.0)
+    _, info = taut.reset(seed=0)
+    base = taut.base_command
+    _, _, _, _, info = taut.step(np.full(1, -0.4, dtype=np.float32))
+    a = float(np.float32(-0.4))
+    assert info["command"] == pytest.approx((base + 0.5 * a) * 26.179938779914941, rel=1e-12)
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

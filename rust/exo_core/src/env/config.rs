@@ -77,6 +77,9 @@ crate::options_table! {
         /// Weight `w` of the residual's penalty `−w a²` per agent step (0: none): it keeps the
         /// agent at its base where correcting the base does not pay.
         weight as "residual_weight": f64 = 0.0, Bounds::range(0.0, 1.0e3), "-";
+        /// Force reading below which the residual is not applied (N; 0: always applied): a
+        /// slack cable is left to the base to take up, so that no residual can hold it slack.
+        gate as "residual_gate": f64 = 0.0, Bounds::range(0.0, 100.0), "N";
     }
 }
 

@@ -6,12 +6,16 @@ use super::{ForceEnv, RATED_SPEED};
 
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
-    /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled).
+    /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled; the base
+    /// command alone while the force reading is below `residual_gate`).
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
         match &self.config.residual {
             None => a,
             Some(r) => {
+                if r.gate > 0.0 && self.info.force_measured < r.gate {
+                    return self.base_next;
+                }
                 let total = self.base_next + r.scale * a;
                 if r.clip {
                     total.clamp(-1.0, 1.0)
