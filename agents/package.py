@@ -52,11 +52,28 @@ def curve(run: Path, path: Path, label: str) -> None:
     plt.close(fig)
 
 
-def evaluate_reference(config: TrainConfig, episodes: int) -> dict[str, Any]:
-    """DOB+FFPD on the test set, in the agent's environment keywords but for the residual's."""
-    kwargs = {k: v for k, v in config.env_kwargs.items() if k != "residual_scale"}
-    policy = dataclasses.replace(baseline_policy(REFERENCE), env_kwargs=kwargs)
+def evaluate_reference(
+    config: TrainConfig, episodes: int, preset: str = REFERENCE
+) -> dict[str, Any]:
+    """A classical preset (DOB+FFPD by default) on the test set, in the agent's environment
+    keywords but for the residual's."""
+    from exo_env import BowdenForceEnv
+
+    plain = BowdenForceEnv.default_keywords()
+    kwargs = {k: v for k, v in config.env_kwargs.items() if k in plain}
+    policy = dataclasses.replace(baseline_policy(preset), env_kwargs=kwargs)
     return evaluate(policy, episodes)
+
+
+def own_base(config: TrainConfig) -> str | None:
+    """The preset a residual agent corrects, if it is not DOB+FFPD (``None`` otherwise)."""
+    if "Residual" not in config.env_id:
+        return None
+    from exo_env import env_specs
+
+    default = next(s["default"] for s in env_specs() if s["name"] == "base")
+    base = config.env_kwargs.get("base", default)
+    return None if base == REFERENCE else str(base)
 
 
 def seed_entry(config: TrainConfig, test: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
@@ -98,6 +115,7 @@ def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
         rows.append({"run": run, "config": config, "test": result, "validation": validation})
     base = evaluate_reference(rows[0]["config"], episodes)
     best = max(rows, key=lambda r: r["validation"])
+    corrected = own_base(best["config"])
     out.mkdir(parents=True, exist_ok=True)
     run = best["run"]
     shutil.copy(run / MODEL_FILE, out / MODEL_FILE)
@@ -114,6 +132,9 @@ def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
         "dob_ffpd": reference_entry(base),
         "seeds": [seed_entry(r["config"], r["test"], base) for r in rows],
     }
+    if corrected is not None:
+        theirs = evaluate_reference(best["config"], episodes, corrected)
+        summary["own_base"] = {"preset": corrected, **reference_entry(theirs)}
     over_seeds(summary)
     write_card(summary, best["config"], out)
     return summary
@@ -188,6 +209,13 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         f"| {PRESET_LABELS[REFERENCE]} | {format_ci(base['rmse']['mean'], base['rmse']['ci95'])} "
         f"| {base['max_error']['mean']:.1f} | {base['safety_terminations']} | – |",
     ]
+    own = summary.get("own_base")
+    if own is not None:
+        lines.append(
+            f"| {PRESET_LABELS.get(own['preset'], own['preset'])} (its base) | "
+            f"{format_ci(own['rmse']['mean'], own['rmse']['ci95'])} | "
+            f"{own['max_error']['mean']:.1f} | {own['safety_terminations']} | – |"
+        )
     for s in summary["seeds"]:
         lines.append(
             f"| seed {s['seed']} | {format_ci(s['rmse']['mean'], s['rmse']['ci95'])} | "
@@ -200,8 +228,14 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         )
     lines += [
         "",
-        f"Relative to DOB+FFPD: {100 * summary['relative_change_to_dob_ffpd']:+.1f} % force RMSE "
-        "(± columns within a row: 95 % Student-t interval over test episodes).",
+        f"Relative to DOB+FFPD: {100 * summary['relative_change_to_dob_ffpd']:+.1f} % force RMSE"
+        + (
+            f"; relative to its base: "
+            f"{100 * (summary['rmse_mean_over_seeds'] / own['rmse']['mean'] - 1.0):+.1f} %"
+            if own is not None
+            else ""
+        )
+        + " (± columns within a row: 95 % Student-t interval over test episodes).",
         "",
         "![training curve](training_curve.png)",
         "",

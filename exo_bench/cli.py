@@ -261,6 +261,10 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
         f"with μΘ or k_s outside the training ranges (μΘ ∈ [{mu[0]}, {mu[1]}], k_s ∈ "
         f"[{ks[0]:g}, {ks[1]:g}] N/m) are out of distribution (OOD, †).",
         "",
+        "## Headline",
+        "",
+        report.markdown_headline(res),
+        "",
         "## Summary",
         "",
         "Mean ± 95 % confidence interval: over episodes for the held-out set, over noise seeds "

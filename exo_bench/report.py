@@ -233,6 +233,37 @@ def markdown_against_base(res: Results, bases: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def markdown_headline(res: Results) -> str:
+    """The best learned agent (lowest held-out mean RMSE) against the best deployable classical
+    policy and the reference: held-out means, paired differences, and the in-distribution grid
+    cells where each is significantly better."""
+    learned = {
+        p: float(np.mean([r["rmse"] for r in res.select(p, group="heldout")]))
+        for p in res.policies
+        if res.select(p)[0]["kind"] in ("residual RL", "pure RL") and res.select(p, group="heldout")
+    }
+    if not learned:
+        return ""
+    agent = min(learned, key=learned.__getitem__)
+    held = mean_ci([r["rmse"] for r in res.select(agent, group="heldout")])
+    lines = [
+        f"Best learned agent on the held-out set: **{agent}**, {format_ci(*held)} N.",
+        "",
+        "| against | its held-out RMSE (N) | Δ held-out (agent − it) | grid cells (in "
+        "distribution) where the agent is significantly better / worse |",
+        "|---|---|---|---|",
+    ]
+    for other in dict.fromkeys(x for x in (res.best_label, res.reference_label) if x):
+        theirs = mean_ci([r["rmse"] for r in res.select(other, group="heldout")])
+        delta = paired(res.select(agent, group="heldout"), res.select(other, group="heldout"))
+        cells = against_base(res, agent, other)
+        lines.append(
+            f"| {other} | {format_ci(*theirs)} | {_delta(delta)} | "
+            f"{sum(d.better for d in cells)} / {sum(d.worse for d in cells)} of {len(cells)} |"
+        )
+    return "\n".join(lines)
+
+
 def markdown_summary(res: Results) -> str:
     ref = res.reference_label or "–"
     best = res.best_label or "–"
