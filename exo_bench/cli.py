@@ -49,6 +49,7 @@ DEFAULT_POLICIES = (
     "baseline:dob_ffpd_oracle",
     "baseline:dob_ffpd_oracle_robust",
     "pretrained:residual_ppo",
+    "pretrained:residual_ppo_adaptive",
     "pretrained:pure_ppo",
 )
 

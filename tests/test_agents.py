@@ -13,6 +13,8 @@ from agents import config as train_config
 from agents import evaluate, train
 
 ENV = "exo_env/BowdenForceResidual-v0"
+#: The shipped agents (each folder of agents/pretrained/).
+SHIPPED = ["residual_ppo", "residual_ppo_adaptive", "pure_ppo"]
 
 
 #: Tiny budgets: a few thousand steps, small batches.
@@ -113,7 +115,7 @@ def test_critic_warmup_holds_the_residual_at_zero():
         )
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_pretrained_agents_load_and_evaluate_on_the_test_set(name):
     from pathlib import Path
 
@@ -185,7 +187,7 @@ def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
         assert torch.equal(params[0][key], params[1][key]), key
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_test_set_figures_are_what_the_model_scores(name):
     """The model card's figures are reproduced by evaluating the shipped model."""
     import json
@@ -204,7 +206,7 @@ def test_shipped_test_set_figures_are_what_the_model_scores(name):
     assert result["safety_terminations"] == shipped["safety_terminations"]
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_model_card_is_rendered_from_its_results(name):
     """README.md is the card of results.json and config.yml; its intervals are Student-t."""
     import json
@@ -238,7 +240,7 @@ def test_resume_keeps_the_run_command_and_lists_the_resumption(tmp_path):
     ]
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_the_model_cards_snippet_runs(name):
     """The card's first code block, run as a reader runs it, completes an episode."""
     import re

@@ -13,9 +13,11 @@ from agents.config import ALGORITHMS, ConfigError, TrainConfig
 from agents.models import PRETRAINED, load_model, pretrained_names
 
 ENV = "exo_env/BowdenForceResidual-v0"
+#: The shipped agents (each folder of agents/pretrained/).
+SHIPPED = ["residual_ppo", "residual_ppo_adaptive", "pure_ppo"]
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "pure_ppo"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_configs_load_and_keep_every_entry(name):
     path = PRETRAINED / name / "config.yml"
     saved = yaml.safe_load(path.read_text())
