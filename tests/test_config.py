@@ -25,7 +25,8 @@ def test_shipped_configs_load_and_keep_every_entry(name):
     written = config.to_dict()
     assert {k: written[k] for k in saved} == saved
     assert [k for k in written if k in saved] == list(saved)  # the file's order
-    assert set(written) - set(saved) == {"eval_freq", "eval_episodes", "checkpoint_freq"}
+    # Configs written before the evaluation settings were recorded get them on load.
+    assert set(written) - set(saved) <= {"eval_freq", "eval_episodes", "checkpoint_freq"}
     assert TrainConfig.from_dict(written) == config
 
 
