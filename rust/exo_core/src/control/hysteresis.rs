@@ -94,6 +94,8 @@ impl HysteresisSettings {
         check_range("hysteresis_min_points", self.min_points as f64, 2.0, 1e6)?;
         check_range("hysteresis_forgetting", self.forgetting, 0.5, 1.0)?;
         check_range("hysteresis_prior_weight", self.prior_weight, 1e-6, 1e6)?;
+        check_range("hysteresis_sensor_cutoff", self.sensor_cutoff, 1.0, 1e5)?;
+        check_range("hysteresis_sensor_delay", self.sensor_delay, 0.0, 0.05)?;
         Ok(())
     }
 
