@@ -52,8 +52,10 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     Per agent step: ``-error_weight · mean((F_ref − F)/force_scale)²`` over the held control
     periods (``F`` the true distal force), ``- rate_weight · (Δaction)²``, and
     ``- termination_penalty`` on a safety termination. The terms are in ``info`` as
-    ``reward_tracking``, ``reward_rate``, ``reward_safety`` and ``reward_residual`` (the
-    residual penalty of ``residual_weight``, 0 elsewhere).
+    ``reward_tracking``, ``reward_rate``, ``reward_safety``, ``reward_residual`` (the
+    residual penalty of ``residual_weight``, 0 elsewhere) and ``reward_harm`` (the harm
+    penalty of ``residual_harm``: ``-λ max(0, r_base − r)`` against the tracking reward
+    ``reward_tracking_base`` of the same episode driven by the base alone; 0 elsewhere).
 
     ## Starting State
 

@@ -28,6 +28,7 @@ AGENT_KEYWORDS = (
     "base",
     "base_settings",
     "residual_scale",
+    "residual_gate",
     "observe_base",
     "clip_command",
 )

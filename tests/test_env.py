@@ -98,7 +98,7 @@ def test_info_carries_the_physical_quantities():
         assert np.isfinite(info[key])
     assert info["command"] == pytest.approx(0.1 * exo_env.RATED_SPEED, rel=1e-6)
     parts = info["reward_tracking"] + info["reward_rate"] + info["reward_safety"]
-    parts += info["reward_residual"]
+    parts += info["reward_residual"] + info["reward_harm"]
     assert reward == pytest.approx(parts)
     assert info["tension_motor"] >= info["force"] > 0.0
 

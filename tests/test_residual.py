@@ -90,6 +90,36 @@ def test_the_residual_penalty_is_minus_w_a_squared_and_zero_at_zero():
         assert info_w["force"] == info_p["force"]  # the penalty changes no physics
 
 
+def test_the_harm_penalty_charges_only_the_error_the_residual_adds_over_its_base():
+    harmed = gym.make(RESIDUAL, residual_harm=2.0, randomize=True, episode_seconds=0.3)
+    plain = gym.make(RESIDUAL, randomize=True, episode_seconds=0.3)
+    # At zero action the shadow is the episode itself: the same noise, no harm.
+    for env in (harmed, plain):
+        env.reset(seed=5)
+    zero = np.zeros(1, np.float32)
+    for _ in range(50):
+        _, r_h, _, _, info_h = harmed.step(zero)
+        _, r_p, _, _, info_p = plain.step(zero)
+        assert info_h["reward_tracking_base"] == info_h["reward_tracking"]
+        assert info_h["reward_harm"] == 0.0 and r_h == r_p
+    # A residual that pulls the cable away from the reference adds error: charged λ times.
+    charged = 0
+    for _ in range(200):
+        _, r, terminated, truncated, info = harmed.step(np.full(1, 0.8, np.float32))
+        excess = max(0.0, info["reward_tracking_base"] - info["reward_tracking"])
+        assert info["reward_harm"] == pytest.approx(-2.0 * excess, abs=1e-15)
+        charged += info["reward_harm"] < 0.0
+        parts = info["reward_tracking"] + info["reward_rate"] + info["reward_safety"]
+        assert r == pytest.approx(parts + info["reward_residual"] + info["reward_harm"])
+        if terminated or truncated:
+            break
+    assert charged > 100
+    # The shadow follows every reset, the next episode's draw included.
+    harmed.reset()
+    _, _, _, _, info = harmed.step(zero)
+    assert info["reward_tracking_base"] == info["reward_tracking"]
+
+
 def test_the_gate_leaves_a_slack_cable_to_the_base():
     # A slack cable at rest: the reading is below the gate, the residual is not applied.
     gated = BowdenForceResidualEnv(residual_scale=0.5, residual_gate=2.0, pretension=False)

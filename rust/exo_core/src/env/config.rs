@@ -80,6 +80,12 @@ crate::options_table! {
         /// Force reading below which the residual is not applied (N; 0: always applied): a
         /// slack cable is left to the base to take up, so that no residual can hold it slack.
         gate as "residual_gate": f64 = 0.0, Bounds::range(0.0, 100.0), "N";
+        /// Weight `λ` of the penalty on the residual's harm, `−λ max(0, r_base − r)` per agent
+        /// step, where `r` is the step's tracking reward and `r_base` that of a shadow copy of
+        /// the episode (same parameters, same sensor noise) driven by the base alone (0: none,
+        /// and no shadow runs): errors the residual adds over its base cost `1 + λ` times
+        /// as much as the ones it removes, so that a correction must pay off where it is made.
+        harm as "residual_harm": f64 = 0.0, Bounds::range(0.0, 1.0e3), "-";
     }
 }
 

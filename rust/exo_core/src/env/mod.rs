@@ -65,6 +65,11 @@ pub struct StepInfo {
     pub reward_safety: f64,
     /// Residual-penalty part of the reward (residual environments with `residual_weight`).
     pub reward_residual: f64,
+    /// Harm part of the reward (residual environments with `residual_harm`).
+    pub reward_harm: f64,
+    /// Tracking part of the reward of the base alone on the same episode (residual
+    /// environments with `residual_harm`; 0 once the base's own episode has ended).
+    pub reward_tracking_base: f64,
 }
 
 /// Result of one agent step.
@@ -107,6 +112,8 @@ pub struct ForceEnv {
     travel_origin: f64,
     /// Index of the observed base command, in a residual environment that observes it.
     base_slot: Option<usize>,
+    /// The episode driven by the base alone, with `residual_harm`.
+    shadow: Option<Box<residual::Shadow>>,
     needs_reset: bool,
 }
 
@@ -133,6 +140,17 @@ impl ForceEnv {
     /// environments share one, so that it takes one place in the processor's caches instead of
     /// one each).
     pub fn shared(config: ValidConfig) -> Result<Self> {
+        let shadow = match &config.residual {
+            Some(r) if r.harm > 0.0 => Some(Box::new(residual::Shadow::new(Self::build(
+                config.clone(),
+                None,
+            )?))),
+            _ => None,
+        };
+        Self::build(config, shadow)
+    }
+
+    fn build(config: ValidConfig, shadow: Option<Box<residual::Shadow>>) -> Result<Self> {
         let base = match &config.residual {
             Some(r) => Some(preset::build(&r.base, config.control_dt, &r.settings.0)?),
             None => None,
@@ -171,6 +189,7 @@ impl ForceEnv {
             bend_phase: (0.0, 1.0),
             travel_origin: 0.0,
             base_slot,
+            shadow,
             needs_reset: true,
         })
     }
@@ -223,6 +242,16 @@ impl ForceEnv {
             self.master = ChaCha8Rng::seed_from_u64(s);
         }
         self.rng = ChaCha8Rng::seed_from_u64(self.master.next_u64());
+        let episode = self.shadow.is_some().then(|| self.rng.clone());
+        self.start_episode(overrides, obs)?;
+        if let (Some(shadow), Some(rng)) = (self.shadow.as_mut(), episode) {
+            shadow.start(rng, overrides)?;
+        }
+        Ok(())
+    }
+
+    /// Draws the episode from the episode generator `self.rng` and pre-tensions the rig.
+    fn start_episode(&mut self, overrides: &[(usize, f64)], obs: &mut [f32]) -> Result<()> {
         // The draw is checked by `sample`; fixed values are checked here, each and together.
         let mut params = self
             .config
@@ -256,6 +285,8 @@ impl ForceEnv {
         self.info.reward_rate = 0.0;
         self.info.reward_safety = 0.0;
         self.info.reward_residual = 0.0;
+        self.info.reward_harm = 0.0;
+        self.info.reward_tracking_base = 0.0;
         self.refresh_reference();
         if let Some(base) = self.base.as_mut() {
             base.set_plant(&self.params)?;
@@ -383,6 +414,10 @@ impl ForceEnv {
             Some(r) if r.weight > 0.0 => -r.weight * agent * agent,
             _ => 0.0,
         };
+        let (harm, tracking_base) = match self.shadow.as_mut() {
+            Some(shadow) => shadow.harm(tracking),
+            None => (0.0, 0.0),
+        };
         self.last_action = action;
         self.steps += 1;
         let truncated = !terminated && self.steps >= self.max_steps;
@@ -391,10 +426,12 @@ impl ForceEnv {
         self.info.reward_rate = rate;
         self.info.reward_safety = safety;
         self.info.reward_residual = residual;
+        self.info.reward_harm = harm;
+        self.info.reward_tracking_base = tracking_base;
         self.write_obs(obs);
         self.observe_base(obs);
         StepOutcome {
-            reward: tracking + rate + safety + residual,
+            reward: tracking + rate + safety + residual + harm,
             terminated,
             truncated,
         }

@@ -2,7 +2,62 @@
 //! period on the observation the environment writes, and the agent's action is added to its
 //! command (see [`super::Residual`]).
 
+use rand_chacha::ChaCha8Rng;
+
 use super::{ForceEnv, RATED_SPEED};
+use crate::error::Result;
+
+/// The episode of a residual environment with `residual_harm` driven by the base alone: the
+/// same parameters and the same sensor noise (it starts from a copy of the episode generator,
+/// and nothing the agent does changes what the generator gives), stepped beside it.
+pub(super) struct Shadow {
+    env: ForceEnv,
+    obs: Vec<f32>,
+    /// Whether its episode is running (the base alone may end it first, at the safety force).
+    live: bool,
+}
+
+impl Shadow {
+    pub(super) fn new(env: ForceEnv) -> Self {
+        let obs = vec![0.0; env.config.observation_dim()];
+        Self {
+            env,
+            obs,
+            live: false,
+        }
+    }
+
+    /// Starts the episode the environment has just drawn from `rng` (a copy of its episode
+    /// generator before the draw).
+    pub(super) fn start(&mut self, rng: ChaCha8Rng, overrides: &[(usize, f64)]) -> Result<()> {
+        self.env.rng = rng;
+        self.env.start_episode(overrides, &mut self.obs)?;
+        self.live = true;
+        Ok(())
+    }
+
+    /// Steps the base alone and returns the harm reward `−λ max(0, r_base − r)` of an agent
+    /// step whose tracking reward was `tracking`, with the base's own tracking reward `r_base`
+    /// (no harm once the base's episode has ended).
+    pub(super) fn harm(&mut self, tracking: f64) -> (f64, f64) {
+        if !self.live {
+            return (0.0, 0.0);
+        }
+        let weight = self.env.config.residual.as_ref().map_or(0.0, |r| r.harm);
+        match self.env.step(0.0, &mut self.obs) {
+            Ok(outcome) => {
+                self.live = !(outcome.terminated || outcome.truncated);
+                let base = self.env.info.reward_tracking;
+                (-weight * (base - tracking).max(0.0), base)
+            }
+            // Unreachable (a live episode, a zero action, its own buffer); no harm is charged.
+            Err(_) => {
+                self.live = false;
+                (0.0, 0.0)
+            }
+        }
+    }
+}
 
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
