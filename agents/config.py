@@ -30,6 +30,7 @@ load with the defaults; ``seed`` and ``hyperparams`` default to 0 and none.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -49,6 +50,26 @@ SEED_LIMIT = VALIDATION_SEED // TRAIN_SEED_STRIDE
 DERIVED_KEYS = ("train_seeds", "eval_seeds")
 
 
+class Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e-4`` and ``5E3`` are numbers (PyYAML
+    follows YAML 1.1, which reads them as strings)."""
+
+
+Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+        r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+    ),
+    list("-+0123456789."),
+)
+
+
+def load_yaml(text: Any) -> Any:
+    """``text`` (a string or a file) parsed as YAML with :class:`Yaml12Loader`."""
+    return yaml.load(text, Loader=Yaml12Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 class ConfigError(ValueError):
     """A training configuration that cannot be used (the message says what and why)."""
 
@@ -59,7 +80,7 @@ def load_hyperparams(
     """The entry of ``env_id`` in ``{algo}.yml`` with ``overrides`` applied in order."""
     path = HYPERPARAMS / f"{algo}.yml"
     with path.open() as f:
-        table = yaml.safe_load(f)
+        table = load_yaml(f)
     if env_id not in table:
         raise ConfigError(f"{path} has no entry for env id {env_id!r}; entries: {sorted(table)}")
     config = dict(table[env_id])
@@ -226,7 +247,7 @@ class TrainConfig:
         """The config saved in ``path`` (a ``config.yml``)."""
         source = repr(str(path))
         try:
-            data = yaml.safe_load(path.read_text())
+            data = load_yaml(path.read_text())
         except yaml.YAMLError as err:
             raise ConfigError(f"{source} is not a training config: {err}") from None
         if not isinstance(data, dict):

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.config import ALGORITHMS
+from agents.config import ALGORITHMS, load_yaml
 from agents.models import CONFIG_FILE, MODEL_FILE
 from exo_bench.metrics import format_ci, mean_ci
 
@@ -82,7 +82,7 @@ class Sweep:
         if not path.is_file():
             raise SweepError(f"sweep file {str(path)!r} does not exist")
         try:
-            data = yaml.safe_load(path.read_text())
+            data = load_yaml(path.read_text())
         except yaml.YAMLError as err:
             raise SweepError(f"sweep file {str(path)!r} is not valid YAML: {err}") from None
         if not isinstance(data, dict):

@@ -38,9 +38,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from agents.config import ALGORITHMS, SEED_LIMIT, ConfigError, TrainConfig
+from agents.config import ALGORITHMS, SEED_LIMIT, ConfigError, TrainConfig, load_yaml
 from agents.models import CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, algorithm_class
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
@@ -409,13 +408,14 @@ def parser() -> argparse.ArgumentParser:
 
 
 def overrides(items: Sequence[str] | None) -> list[tuple[str, Any]]:
-    """``--set key=value`` arguments as (key, value) pairs, each value parsed as YAML."""
+    """``--set key=value`` arguments as (key, value) pairs, each value parsed as YAML 1.2
+    (``learning_rate=1e-4`` is a number)."""
     pairs = []
     for item in items or []:
         if "=" not in item:
             raise SystemExit(f"error: --set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        pairs.append((key, yaml.safe_load(value)))
+        pairs.append((key, load_yaml(value)))
     return pairs
 
 
