@@ -20,11 +20,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agents.models import ModelError, load_model
+from agents.models import ModelError
 from exo_bench.harness import (
     BenchError,
     Policy,
-    baseline_policy,
     heldout_conditions,
     run_policy,
 )
@@ -35,17 +34,15 @@ BASELINE_ENV = "exo_env/BowdenForce-v0"
 
 
 def load_policy(spec: str, env_id: str | None = None) -> Policy:
-    """The policy of ``baseline:NAME`` or of a model path (checked against ``env_id`` if
-    given); ``SystemExit`` with the reason for an unknown preset or a bad model file."""
+    """The policy of a spec as exo-bench reads it (``baseline:PRESET``, ``sb3:PATH``,
+    ``pretrained:NAME`` or a model path; :func:`exo_bench.policies.load_policy`), checked
+    against ``env_id`` if given; ``SystemExit`` with the reason for a bad spec or model file."""
+    from exo_bench.policies import load_policy as parse
+
     try:
-        if spec.startswith("baseline:"):
-            return baseline_policy(spec.split(":", 1)[1], env_id or BASELINE_ENV)
-        model = load_model(Path(spec))
+        return parse(spec, env_id or (BASELINE_ENV if spec.startswith("baseline:") else None))
     except (BenchError, ModelError) as err:
         raise SystemExit(f"error: {err}") from None
-    if env_id is not None and env_id != model.env_id:
-        raise SystemExit(f"error: the model was trained on {model.env_id!r}, not on {env_id!r}")
-    return Policy.from_model(model, spec)
 
 
 def summary(values: list[float]) -> dict[str, float]:
@@ -70,7 +67,9 @@ def evaluate(policy: Policy, episodes: int, nominal: bool = False) -> dict[str, 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="exo-evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument("model", help="path to a model .zip, or baseline:PRESET")
+    p.add_argument(
+        "model", help="a model .zip, sb3:PATH, pretrained:NAME or baseline:PRESET (as exo-bench)"
+    )
     p.add_argument("--env", help="environment id (checked against the model's)")
     p.add_argument("--conditions", choices=("heldout", "nominal"), default="heldout")
     p.add_argument("--episodes", type=int, default=32)
@@ -78,7 +77,10 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
-    policy = load_policy(args.model, args.env)
+    try:
+        policy = load_policy(args.model, args.env)
+    except SystemExit as err:  # a bad spec or model file: a usage error
+        p.error(str(err).removeprefix("error: "))
     result = evaluate(policy, args.episodes, args.conditions == "nominal")
     result.update({"model": args.model, "env_id": policy.env_id, "conditions": args.conditions})
     r = result

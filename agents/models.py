@@ -13,6 +13,7 @@ This module is the only one that knows that layout and the pretrained folder: ``
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,8 +183,10 @@ def pretrained_names() -> list[str]:
 def pretrained(name: str) -> Path:
     """The model file of the shipped agent ``name``; :class:`ModelError` if none is shipped."""
     if name not in pretrained_names():
+        close = difflib.get_close_matches(name, pretrained_names(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ModelError(
-            f"no pretrained model {name!r} in {PRETRAINED}; shipped: "
+            f"no pretrained model {name!r}{hint} in {PRETRAINED}; shipped: "
             f"{', '.join(pretrained_names()) or 'none'}"
         )
     return PRETRAINED / name / MODEL_FILE

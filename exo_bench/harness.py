@@ -14,6 +14,7 @@ kept. Policies see the same conditions and the same noise seeds (a paired compar
 
 from __future__ import annotations
 
+import difflib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -166,8 +167,10 @@ def baseline_policy(name: str, env_id: str = "exo_env/BowdenForce-v0") -> Policy
     from baselines import PRESETS
 
     if name not in PRESETS:
+        close = difflib.get_close_matches(name, PRESETS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise BenchError(
-            f"unknown preset {name!r} in baseline:{name}; presets: {', '.join(PRESETS)}"
+            f"unknown preset {name!r} in baseline:{name}{hint}; presets: {', '.join(PRESETS)}"
         )
     return Policy(
         label=PRESET_LABELS.get(name, name),

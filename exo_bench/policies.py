@@ -14,6 +14,8 @@ and a batched ``predict`` as in stable-baselines3. Specs name where a policy com
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Sequence
 from pathlib import Path
 
 from agents.models import PRETRAINED, ModelError, load_model, pretrained, pretrained_names
@@ -23,6 +25,16 @@ __all__ = ["PRETRAINED", "REFERENCE_POLICY", "BenchError", "Policy", "load_polic
 
 #: The reference policy of every paired comparison.
 REFERENCE_POLICY = "baseline:dob_ffpd"
+
+
+#: The schemes of a policy spec.
+SCHEMES = ("baseline", "sb3", "pretrained")
+
+
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices`` to ``word``, or nothing."""
+    close = difflib.get_close_matches(word, choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _spec_help() -> str:
@@ -35,8 +47,13 @@ def _spec_help() -> str:
     )
 
 
-def load_policy(spec: str) -> Policy:
-    """The policy a spec names; :class:`BenchError` for an unknown spec or a bad model file."""
+def load_policy(spec: str, env_id: str | None = None) -> Policy:
+    """The policy a spec names; :class:`BenchError` for an unknown spec or a bad model file.
+
+    A spec without a scheme that names a ``.zip`` file is read as ``sb3:`` (a model path);
+    ``env_id`` is the environment a ``baseline:`` preset runs in (``BowdenForce-v0`` unless
+    given) and, for a trained model, the environment it must have been trained on.
+    """
     label = None
     text = spec
     if "=" in text.split(":", 1)[0]:
@@ -44,21 +61,26 @@ def load_policy(spec: str) -> Policy:
         if not label:
             raise BenchError(f"policy spec {spec!r} has an empty label; expected {_spec_help()}")
     scheme, sep, arg = text.partition(":")
+    if scheme not in SCHEMES and text.endswith(".zip"):
+        scheme, sep, arg = "sb3", ":", text
     if not sep or not arg:
         raise BenchError(f"unknown policy spec {spec!r}; expected {_spec_help()}")
     try:
         if scheme == "baseline":
-            policy = baseline_policy(arg)
+            policy = baseline_policy(arg, *([env_id] if env_id else []))
         elif scheme == "sb3":
             policy = Policy.from_model(load_model(Path(arg), source=text), text)
         elif scheme == "pretrained":
             policy = Policy.from_model(load_model(pretrained(arg)), text, label=arg)
         else:
             raise BenchError(
-                f"unknown policy scheme {scheme!r} in {spec!r}; expected {_spec_help()}"
+                f"unknown policy scheme {scheme!r} in {spec!r}{_did_you_mean(scheme, SCHEMES)}; "
+                f"expected {_spec_help()}"
             )
     except ModelError as err:
         raise BenchError(str(err)) from None
+    if env_id is not None and scheme != "baseline" and policy.env_id != env_id:
+        raise BenchError(f"{spec!r} was trained on {policy.env_id!r}, not on {env_id!r}")
     if label:
         policy.label = label
     return policy
