@@ -255,7 +255,8 @@ def run_trial(config: dict[str, Any]) -> None:
             command=f"exo-sweep ({trial})",
             **evaluation,
         )
-        train.train(run, out, **common)
+        # A trial killed before its first checkpoint starts again: its folder is its own.
+        train.train(run, out, overwrite=True, **common)
     policy = evaluate.load_policy(str(out / MODEL_FILE))
     result = evaluate.evaluate(policy, config["test_episodes"])
     saved = TrainConfig.load(out / CONFIG_FILE)

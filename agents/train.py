@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -162,6 +163,7 @@ def train(
     out: Path,
     *,
     resume: Path | None = None,
+    overwrite: bool = False,
     threads: int = 1,
     progress: bool = True,
     after_eval: Any = None,
@@ -170,13 +172,25 @@ def train(
     checkpoint ``resume`` (of the run in ``out``, whose saved config ``config`` then is: see
     :func:`resume_config`). ``after_eval`` (an SB3 callback) runs after every evaluation
     (``self.parent`` is the ``EvalCallback``). Writes ``config`` as ``out/config.yml`` at the
-    start and, with the outcome, at the end; returns the final model's path."""
+    start and, with the outcome, at the end; returns the final model's path.
+
+    Every caller (the command line, a sweep's trials, a user's script) passes here, so the
+    checks are here: the seed must lie in the training block (its environments' seeds below
+    the validation and test blocks), and a fresh run refuses a folder that holds a run unless
+    ``overwrite`` (which removes that run's files first, so that no two runs mix)."""
     import torch
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.checkpoints import AtomicCheckpoint, StopOnSignal, atomic_write, save_checkpoint
 
+    if not 0 <= config.seed < SEED_LIMIT:
+        raise SystemExit(
+            f"error: seed must be in [0, {SEED_LIMIT}), got {config.seed}: larger seeds would "
+            "train on the validation and test episodes"
+        )
+    if resume is None:
+        claim_run_folder(out, overwrite)
     torch.set_num_threads(threads)
     if resume is not None:
         if not resume.is_file():
@@ -262,6 +276,31 @@ def train(
         )
     )
     return out / MODEL_FILE
+
+
+#: What a training run writes into its folder.
+RUN_FILES = (CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, "best_model.zip")
+RUN_FOLDERS = ("checkpoints", "eval", "tensorboard")
+
+
+def claim_run_folder(out: Path, overwrite: bool) -> None:
+    """Makes ``out`` ready for a fresh run: ``SystemExit`` if it holds a run's files (unless
+    ``overwrite``, which removes them)."""
+    found = [name for name in (*RUN_FILES, *RUN_FOLDERS) if (out / name).exists()]
+    if not found:
+        return
+    if not overwrite:
+        raise SystemExit(
+            f"error: {str(out)!r} already holds a training run ({', '.join(found)}): train into "
+            "another --out, continue it with --resume CHECKPOINT, or pass --overwrite to "
+            "replace it"
+        )
+    for name in found:
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def resume_config(
@@ -402,6 +441,9 @@ def parser() -> argparse.ArgumentParser:
         type=int,
         help="env steps between checkpoints (default 50000; on --resume the run's own)",
     )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a run already in the output folder"
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -455,6 +497,7 @@ def main(argv: list[str] | None = None) -> None:
             config,
             out,
             resume=resume,
+            overwrite=args.overwrite,
             threads=args.threads,
             progress=not args.no_progress,
         )
