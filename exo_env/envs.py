@@ -55,7 +55,10 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     ``reward_tracking``, ``reward_rate``, ``reward_safety``, ``reward_residual`` (the
     residual penalty of ``residual_weight``, 0 elsewhere) and ``reward_harm`` (the harm
     penalty of ``residual_harm``: ``-λ max(0, r_base − r)`` against the tracking reward
-    ``reward_tracking_base`` of the same episode driven by the base alone; 0 elsewhere).
+    ``reward_tracking_base`` of the same episode driven by the base alone; 0 elsewhere) and
+    ``reward_shaping`` (with ``slack_potential`` ``c``: ``Φ' − Φ`` for the potential
+    ``Φ = −c max(0, −travel)`` of the travel since pre-tension, which telescopes over an episode
+    and rewards the way back from a slack cable; 0 elsewhere).
 
     ## Starting State
 

@@ -98,7 +98,7 @@ def test_info_carries_the_physical_quantities():
         assert np.isfinite(info[key])
     assert info["command"] == pytest.approx(0.1 * exo_env.RATED_SPEED, rel=1e-6)
     parts = info["reward_tracking"] + info["reward_rate"] + info["reward_safety"]
-    parts += info["reward_residual"] + info["reward_harm"]
+    parts += info["reward_residual"] + info["reward_harm"] + info["reward_shaping"]
     assert reward == pytest.approx(parts)
     assert info["tension_motor"] >= info["force"] > 0.0
 
@@ -304,3 +304,25 @@ def test_physics_substeps_and_control_dt_are_configurable():
     assert env.unwrapped.max_steps == 250
     _, _, _, _, info = env.step(np.zeros(1, dtype=np.float32))
     assert info["time"] == pytest.approx(2e-3)
+
+
+def test_the_slack_potential_telescopes_and_rewards_the_way_back():
+    kwargs = dict(randomize=True, episode_seconds=0.5, observe_travel=True)
+    shaped = gym.make(ENV_ID, slack_potential=2.0, **kwargs)
+    plain = gym.make(ENV_ID, **kwargs)
+    shaped.reset(seed=4)
+    plain.reset(seed=4)
+    travel = shaped.unwrapped.observation_names.index("travel")
+    total, signs = 0.0, []
+    for i in range(400):
+        a = np.array([-1.0 if i < 150 else 0.6], np.float32)
+        obs, r_s, _, _, info_s = shaped.step(a)
+        _, r_p, _, _, info_p = plain.step(a)
+        assert info_s["force"] == info_p["force"]  # shaping changes no physics
+        assert r_s == pytest.approx(r_p + info_s["reward_shaping"], abs=1e-12)
+        assert info_p["reward_shaping"] == 0.0
+        total += info_s["reward_shaping"]
+        signs.append(np.sign(info_s["reward_shaping"]))
+    assert -1.0 in signs[:150] and 1.0 in signs[150:]  # letting out costs, taking up pays
+    # Telescoping: the sum is the potential at the end, −c·max(0, −travel).
+    assert total == pytest.approx(-2.0 * max(0.0, -float(obs[travel])), rel=1e-5, abs=1e-9)

@@ -110,6 +110,7 @@ def test_the_harm_penalty_charges_only_the_error_the_residual_adds_over_its_base
         assert info["reward_harm"] == pytest.approx(-2.0 * excess, abs=1e-15)
         charged += info["reward_harm"] < 0.0
         parts = info["reward_tracking"] + info["reward_rate"] + info["reward_safety"]
+        parts += info["reward_shaping"]
         assert r == pytest.approx(parts + info["reward_residual"] + info["reward_harm"])
         if terminated or truncated:
             break

@@ -50,6 +50,7 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     d.set_item("reward_rate", info.reward_rate)?;
     d.set_item("reward_residual", info.reward_residual)?;
     d.set_item("reward_harm", info.reward_harm)?;
+    d.set_item("reward_shaping", info.reward_shaping)?;
     d.set_item("reward_tracking_base", info.reward_tracking_base)?;
     d.set_item("reward_safety", info.reward_safety)?;
     Ok(d)

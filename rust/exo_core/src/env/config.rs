@@ -138,6 +138,11 @@ crate::options_table! {
         safety_force: f64 = 300.0, Bounds::range(1.0, 1.0e5), "N";
         /// Reward subtracted on a safety termination.
         termination_penalty: f64 = 100.0, Bounds::range(0.0, 1.0e9), "-";
+        /// Weight `c` of the slack potential `Φ = −c max(0, −x)` of the encoder travel `x`
+        /// since the end of pre-tension (per rad; 0: none): each step adds `Φ' − Φ`, a
+        /// potential-based shaping (Ng et al. 1999) that telescopes over an episode, so that it
+        /// changes what pays only by rewarding the way back from a slack cable.
+        slack_potential: f64 = 0.0, Bounds::range(0.0, 1.0e3), "1/rad";
         /// Horizons of the reference preview.
         preview: Vec<f64> = vec![0.01, 0.05, 0.1],
             Bounds { max_len: MAX_PREVIEW, ..Bounds::range(0.0, 10.0) }, "s";

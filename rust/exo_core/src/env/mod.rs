@@ -67,6 +67,8 @@ pub struct StepInfo {
     pub reward_residual: f64,
     /// Harm part of the reward (residual environments with `residual_harm`).
     pub reward_harm: f64,
+    /// Slack-potential shaping part of the reward (`slack_potential`).
+    pub reward_shaping: f64,
     /// Tracking part of the reward of the base alone on the same episode (residual
     /// environments with `residual_harm`; 0 once the base's own episode has ended).
     pub reward_tracking_base: f64,
@@ -114,6 +116,8 @@ pub struct ForceEnv {
     base_slot: Option<usize>,
     /// The episode driven by the base alone, with `residual_harm`.
     shadow: Option<Box<residual::Shadow>>,
+    /// The slack potential after the last step (`slack_potential`).
+    potential: f64,
     needs_reset: bool,
 }
 
@@ -190,6 +194,7 @@ impl ForceEnv {
             travel_origin: 0.0,
             base_slot,
             shadow,
+            potential: 0.0,
             needs_reset: true,
         })
     }
@@ -286,7 +291,9 @@ impl ForceEnv {
         self.info.reward_safety = 0.0;
         self.info.reward_residual = 0.0;
         self.info.reward_harm = 0.0;
+        self.info.reward_shaping = 0.0;
         self.info.reward_tracking_base = 0.0;
+        self.potential = self.slack_potential();
         self.refresh_reference();
         if let Some(base) = self.base.as_mut() {
             base.set_plant(&self.params)?;
@@ -418,6 +425,9 @@ impl ForceEnv {
             Some(shadow) => shadow.harm(tracking),
             None => (0.0, 0.0),
         };
+        let potential = self.slack_potential();
+        let shaping = potential - self.potential;
+        self.potential = potential;
         self.last_action = action;
         self.steps += 1;
         let truncated = !terminated && self.steps >= self.max_steps;
@@ -427,13 +437,24 @@ impl ForceEnv {
         self.info.reward_safety = safety;
         self.info.reward_residual = residual;
         self.info.reward_harm = harm;
+        self.info.reward_shaping = shaping;
         self.info.reward_tracking_base = tracking_base;
         self.write_obs(obs);
         self.observe_base(obs);
         StepOutcome {
-            reward: tracking + rate + safety + residual + harm,
+            reward: tracking + rate + safety + residual + harm + shaping,
             terminated,
             truncated,
+        }
+    }
+
+    /// The slack potential `−c max(0, −x)` of the travel `x` now (0 without `slack_potential`).
+    fn slack_potential(&self) -> f64 {
+        let c = self.config.slack_potential;
+        if c > 0.0 {
+            -c * (self.travel_origin - self.encoder.output_angle()).max(0.0)
+        } else {
+            0.0
         }
     }
 
