@@ -161,6 +161,19 @@ def write_card(summary: dict[str, Any], config: TrainConfig, out: Path) -> None:
     (out / "README.md").write_text(card(summary, config))
 
 
+def observation_names(config: TrainConfig) -> list[str]:
+    """The observation entries of the environment ``config`` trained on."""
+    import gymnasium as gym
+
+    import exo_env  # noqa: F401  (registers the environments)
+
+    env = gym.make(config.env_id, **config.env_kwargs)
+    try:
+        return list(env.unwrapped.observation_names)
+    finally:
+        env.close()
+
+
 def card(summary: dict[str, Any], config: TrainConfig) -> str:
     """The model card of ``summary`` (``results.json``) for the shipped run's ``config``."""
     name, episodes = summary["name"], summary["test_episodes"]
@@ -192,6 +205,8 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "",
         f"- **What**: {config.algo.upper()} on `{config.env_id}` "
         f"(`{json.dumps(config.env_kwargs)}`), run `{summary['shipped_run']}`.",
+        f"- **Observes**: {', '.join(f'`{n}`' for n in observation_names(config))} "
+        "(what each entry is: [docs/agents.md](../../../docs/agents.md)).",
         f"- **Trained with**: `{config.command}` — {config.timesteps} "
         f"environment steps in {config.wall_time_s} s on this project's 2-core "
         "machine; hyperparameters in `config.yml`.",

@@ -56,8 +56,9 @@ def load_policy(spec: str, env_id: str | None = None) -> Policy:
     """
     label = None
     text = spec
-    if "=" in text.split(":", 1)[0]:
-        label, text = text.split("=", 1)
+    head, sep, rest = text.partition("=")
+    if sep and ":" not in head and rest.partition(":")[0] in SCHEMES:
+        label, text = head, rest
         if not label:
             raise BenchError(f"policy spec {spec!r} has an empty label; expected {_spec_help()}")
     scheme, sep, arg = text.partition(":")

@@ -46,7 +46,10 @@ def test_each_algorithm_trains_saves_reloads_and_predicts(tmp_path, algo):
     assert (out / "best_model.zip").is_file() and (out / "checkpoints").is_dir()
     policy = evaluate.load_policy(str(out / "model.zip"))
     assert policy.env_id == ENV and policy.label == algo
-    obs = np.zeros((3, 14), dtype=np.float32)
+    import gymnasium as gym
+
+    dim = gym.make(ENV, **config["hyperparams"]["env_kwargs"]).observation_space.shape[0]
+    obs = np.zeros((3, dim), dtype=np.float32)
     actions, _ = policy.predictor.predict(obs, deterministic=True)
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
     result = evaluate.evaluate(policy, episodes=2, nominal=True)
@@ -63,7 +66,7 @@ def test_zero_initialised_actor_starts_at_the_base_controller(tmp_path):
     env = train.make_env(ENV, 2, 0, config["env_kwargs"])
     model = train.build_model("ppo", config, env, 0, None)
     assert isinstance(model, PPO)
-    obs = RustVecEnv(ENV, num_envs=2, seed=3).reset()
+    obs = RustVecEnv(ENV, num_envs=2, seed=3, **config["env_kwargs"]).reset()
     actions, _ = model.predict(obs, deterministic=True)
     np.testing.assert_array_equal(actions, 0.0)
 
@@ -268,11 +271,12 @@ def test_an_agent_refuses_an_environment_whose_keywords_differ():
     assert env.unwrapped.keywords["residual_scale"] == 1.0
     assert env.unwrapped.params["mu_theta"] == 0.3
     model.check_env(env)
+    seen = {"observe_stiffness": True, "observe_friction": True}
     # The env's default residual_scale is 0.2: named with both values.
     with pytest.raises(ModelError, match=r"residual_scale=1\.0.*residual_scale=0\.2"):
-        model.check_env(gym.make(ENV))
+        model.check_env(gym.make(ENV, **seen))
     with pytest.raises(ModelError, match="observe_stiffness"):
-        model.check_env(RustVecEnv(ENV, 2, residual_scale=1.0, observe_stiffness=True))
+        model.check_env(RustVecEnv(ENV, 2, residual_scale=1.0))
     with pytest.raises(ModelError, match="BowdenForce-v0"):
         model.check_env(gym.make("exo_env/BowdenForce-v0"))
     with pytest.raises(ModelError, match="action_repeat"):
@@ -280,4 +284,83 @@ def test_an_agent_refuses_an_environment_whose_keywords_differ():
     # The evaluation layer checks too.
     policy = Policy.from_model(model, "pretrained:residual_ppo")
     with pytest.raises(BenchError, match="base"):
-        bind(policy, BowdenForceVectorEnv(2, ENV, residual_scale=1.0, base="ffpd"))
+        bind(policy, BowdenForceVectorEnv(2, ENV, residual_scale=1.0, base="ffpd", **seen))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_docs_explain_every_entry_a_shipped_agent_observes(name):
+    """docs/agents.md's table names each observation entry of each shipped agent."""
+    from pathlib import Path
+
+    from agents.models import load_agent
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "agents.md").read_text()
+    _, env = load_agent(name)
+    for entry in env.unwrapped.observation_names:
+        stem = entry.removeprefix("force_ref_preview")
+        assert f"`{entry}`" in doc or (stem != entry and f"`{stem}`" in doc), entry
+
+
+def test_set_values_read_as_yaml_1_2_numbers():
+    """``--set learning_rate=1e-4`` is the number 1e-4 (PyYAML alone reads YAML 1.1: a string)."""
+    assert train.overrides(["learning_rate=1e-4", "n_steps=5E2", "x=abc", "y=-.5"]) == [
+        ("learning_rate", 1e-4),
+        ("n_steps", 500.0),
+        ("x", "abc"),
+        ("y", -0.5),
+    ]
+    assert isinstance(yaml.safe_load("1e-4"), str)  # what the loader above fixes
+
+
+def test_evaluate_reads_policy_specs_as_exo_bench_does(capsys):
+    """One spec parser: pretrained:NAME and sb3:PATH work in exo-evaluate; a misspelt spec is
+    a usage error (exit 2) suggesting the closest name."""
+    from exo_bench.policies import load_policy as bench_load
+
+    for spec in ("pretrained:residual_ppo", "baseline:pd"):
+        assert evaluate.load_policy(spec).spec == bench_load(spec).spec
+    for spec, hint in (
+        ("baseline:dobffpd", "did you mean 'dob_ffpd'?"),
+        ("pretrained:residual_ppo_adaptiv", "did you mean 'residual_ppo_adaptive'?"),
+        ("bsaeline:pd", "did you mean 'baseline'?"),
+    ):
+        with pytest.raises(SystemExit) as exit_:
+            evaluate.main([spec, "--episodes", "1"])
+        assert exit_.value.code == 2
+        assert hint in capsys.readouterr().err
+
+
+def test_a_fresh_run_refuses_a_folder_holding_a_run_unless_overwrite(tmp_path, capsys):
+    out = run_train(tmp_path, "ppo")
+    first = (out / "model.zip").read_bytes()
+    with pytest.raises(SystemExit, match="already holds a training run") as exit_:
+        run_train(tmp_path, "ppo")
+    assert "--overwrite" in str(exit_.value) and (out / "model.zip").read_bytes() == first
+    # --overwrite removes the old run's files first: no checkpoint of the old run remains.
+    (out / "checkpoints" / "rl_model_999999_steps.zip").write_bytes(b"old run")
+    args = ["--algo", "ppo", "--env", ENV, "--seed", "1", "--timesteps", "1024", "--n-envs", "4"]
+    args += ["--set", "n_steps=256", "--set", "batch_size=128", "--eval-freq", "1024"]
+    args += ["--eval-episodes", "2", "--out", str(out), "--no-progress", "--overwrite"]
+    train.main(args)
+    assert not (out / "checkpoints" / "rl_model_999999_steps.zip").exists()
+    assert (out / "model.zip").is_file()
+
+
+def test_the_training_function_itself_refuses_seeds_outside_the_training_block(tmp_path):
+    """Sweeps and scripts call ``train()`` directly: the seed check is there, not in the CLI."""
+    config = train_config.TrainConfig.resolve(
+        "ppo", ENV, train_config.SEED_LIMIT, [("n_steps", 256)], timesteps=256, n_envs=2
+    )
+    with pytest.raises(SystemExit, match="validation and test episodes"):
+        train.train(config, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_model_path_with_equals_signs_is_a_path_not_a_label(tmp_path):
+    """Sweep trial folders are named like ``..._residual_scale=0.5_s0``: such a path is read
+    as a model path, and ``LABEL=`` only ever precedes a scheme."""
+    out = run_train(tmp_path, "ppo")
+    odd = tmp_path / "ppo_batch_size=64_residual_scale=0.5_s0"
+    out.rename(odd)
+    policy = evaluate.load_policy(str(odd / "model.zip"))
+    assert policy.env_id == ENV

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from agents import train
-from agents.config import ALGORITHMS, ConfigError, TrainConfig
+from agents.config import ALGORITHMS, ConfigError, TrainConfig, load_hyperparams
 from agents.models import PRETRAINED, load_model, pretrained_names
 
 ENV = "exo_env/BowdenForceResidual-v0"
@@ -43,7 +43,8 @@ def test_the_command_line_and_a_sweep_trial_build_the_same_config():
     }
     from_sweep = TrainConfig.resolve("ppo", ENV, 3, overrides, n_envs=2)
     assert from_cli == from_sweep
-    assert from_cli.env_kwargs == {"randomize": True, "residual_scale": 0.5}
+    defaults = load_hyperparams("ppo", ENV)["env_kwargs"]
+    assert from_cli.env_kwargs == {**defaults, "residual_scale": 0.5}
     assert from_cli.hyperparams["n_steps"] == 128 and from_cli.n_envs == 2
     assert from_cli.hyperparams["policy_kwargs"] == {"net_arch": [32]}
 

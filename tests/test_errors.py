@@ -540,7 +540,7 @@ CASES = [
         "a model run with another observation layout",
         _incompatible_model,
         ValueError,
-        r"policy 'incompatible_model' expects observations of shape \(13,\), but .* gives \(11,\)",
+        r"policy 'incompatible_model' expects observations of shape \(14,\), but .* gives \(12,\)",
     ),
     Case(
         "model-missing",
@@ -562,8 +562,9 @@ CASES = [
     Case(
         "agent-keyword",
         "agent",
-        "residual_ppo on gym.make('exo_env/BowdenForceResidual-v0')",
-        lambda: _agent_on(),
+        "residual_ppo on gym.make('exo_env/BowdenForceResidual-v0', observe_stiffness=True, "
+        "observe_friction=True)",
+        lambda: _agent_on(observe_stiffness=True, observe_friction=True),
         ValueError,
         r"trained with residual_scale=1\.0, but the environment has residual_scale=0\.2",
     ),

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("ray")
 
-from agents.config import TrainConfig  # noqa: E402
+from agents.config import TrainConfig, load_hyperparams  # noqa: E402
 from agents.sweep import Sweep, SweepError, main, run_sweep  # noqa: E402
 from exo_bench import Grid, run_benchmark  # noqa: E402
 
@@ -40,7 +40,8 @@ def test_a_two_trial_sweep_writes_its_table_and_best_models_and_resumes(tmp_path
     for t in trials:
         config = TrainConfig.load(Path(t["run"]) / "config.yml")
         scale = json.loads(t["overrides"])["env_kwargs.residual_scale"]
-        assert config.env_kwargs == {"randomize": True, "residual_scale": scale}
+        defaults = load_hyperparams("ppo", "exo_env/BowdenForceResidual-v0")["env_kwargs"]
+        assert config.env_kwargs == {**defaults, "residual_scale": scale}
         assert (config.n_envs, config.hyperparams["n_steps"], config.eval_freq) == (2, 128, 256)
         assert config.command == f"exo-sweep (sweep 'tiny', trial {Path(t['run']).name})"
     table = (out / "results.md").read_text()

@@ -1,6 +1,6 @@
 algo: ppo
 env_id: exo_env/BowdenForceResidual-v0
-seed: 1
+seed: 0
 hyperparams:
   n_envs: 16
   n_timesteps: 3000000
@@ -10,6 +10,10 @@ hyperparams:
   env_kwargs:
     randomize: true
     residual_scale: 1.0
+    observe_stiffness: true
+    observe_friction: true
+    residual_weight: 0.05
+    residual_harm: 5.0
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024
@@ -23,10 +27,14 @@ hyperparams:
     - 64
     - 64
     log_std_init: -2.0
+eval_freq: 200000
+eval_episodes: 8
+checkpoint_freq: 50000
 command: python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed
-  1 --timesteps 3000000 --eval-freq 20000 --eval-episodes 8 --threads 1 --out /work/main/results/sweeps/residual-scale/runs/ppo_BowdenForceResidual-v0_residual_scale=1_s1
-  --no-progress --set env_kwargs.residual_scale=1.0
-train_seeds: env i starts from seed 10000 + i
+  0 --threads 1 --no-progress --out /tmp/rl/R2 --set env_kwargs.observe_stiffness=true
+  --set env_kwargs.observe_friction=true --set env_kwargs.residual_weight=0.05 --set
+  env_kwargs.residual_harm=5.0 --eval-freq 200000
+train_seeds: env i starts from seed 0 + i
 eval_seeds: 'held-out: env i starts from seed 1000000000 + i'
 versions:
   exo_env: 0.1.0
@@ -34,5 +42,5 @@ versions:
   torch: 2.15.0+cu132
   gymnasium: 1.4.0
   python: 3.11.7
-wall_time_s: 297.8
+wall_time_s: 969.7
 timesteps: 3002368

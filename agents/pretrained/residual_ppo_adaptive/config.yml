@@ -15,6 +15,7 @@ hyperparams:
     observe_friction: true
     residual_weight: 0.05
     residual_gate: 2.0
+    residual_harm: 1.0
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024
@@ -32,9 +33,10 @@ eval_freq: 200000
 eval_episodes: 8
 checkpoint_freq: 50000
 command: python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed
-  1 --threads 1 --no-progress --out /tmp/rl/G --set env_kwargs.base=dob_ffpd_adaptive_robust
+  1 --threads 1 --no-progress --out /tmp/rl/A2 --set env_kwargs.base=dob_ffpd_adaptive_robust
   --set env_kwargs.observe_stiffness=true --set env_kwargs.observe_friction=true --set
-  env_kwargs.residual_weight=0.05 --set env_kwargs.residual_gate=2.0 --eval-freq 200000
+  env_kwargs.residual_weight=0.05 --set env_kwargs.residual_gate=2.0 --set env_kwargs.residual_harm=1.0
+  --eval-freq 200000
 train_seeds: env i starts from seed 10000 + i
 eval_seeds: 'held-out: env i starts from seed 1000000000 + i'
 versions:
@@ -43,5 +45,5 @@ versions:
   torch: 2.15.0+cu132
   gymnasium: 1.4.0
   python: 3.11.7
-wall_time_s: 511.5
+wall_time_s: 1288.2
 timesteps: 3002368
