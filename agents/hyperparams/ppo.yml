@@ -14,7 +14,8 @@ exo_env/BowdenForceResidual-v0:
     # Safe residuals (docs/agents.md): the agent sees the online estimates, so that it can tell
     # the rigs where its base is good, and pays for any error it adds over its base
     # (residual_harm, against a shadow episode of the base alone). Cells of an 18-cell
-    # diagnostic grid significantly worse than the base: none of these 8, harm 1 12, harm 5 2.
+    # diagnostic grid significantly worse than the base: none of these 8, harm 1 10, harm 5 2
+    # (docs/agents.md).
     observe_stiffness: true
     observe_friction: true
     residual_weight: 0.05
