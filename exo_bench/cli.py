@@ -406,6 +406,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> None:
     p = parser()
     args = p.parse_args(argv)
+    if args.chunk is not None and args.chunk < 1:
+        p.error(f"--chunk must be at least 1 (conditions per batch), got {args.chunk}")
     overrides = {
         k: v
         for k, v in {

@@ -61,6 +61,8 @@ class Grid:
         for r in self.references:
             if r not in REFERENCES:
                 raise BenchError(f"grid: unknown reference {r!r}; allowed: {', '.join(REFERENCES)}")
+        if len(set(self.references)) != len(self.references):
+            raise BenchError(f"grid: references has repeated names {self.references}")
         for name, low in (("seeds", 1), ("heldout", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= 100_000:
@@ -75,7 +77,9 @@ class Grid:
         if not p.is_file():
             raise BenchError(f"grid file {str(p)!r} does not exist")
         try:
-            data = yaml.safe_load(p.read_text())
+            data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except UnicodeDecodeError as err:
+            raise BenchError(f"grid file {str(p)!r} is not UTF-8 text: {err.reason}") from None
         except yaml.YAMLError as err:
             raise BenchError(f"grid file {str(p)!r} is not valid YAML: {err}") from None
         if data is None:

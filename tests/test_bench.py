@@ -196,6 +196,7 @@ def test_a_model_without_config_or_corrupt_is_a_clear_error(tmp_path):
         ("mu_theta: [0.2, -1]\n", r"mu_theta value -1 must be a number in \[0.0, 3.0\]"),
         ("spring_stiffness: [1e4, 1e4]\n", "repeated"),
         ("references: [knee, walk]\n", "unknown reference 'walk'"),
+        ("references: [knee, knee]\n", "references has repeated names"),
         ("seeds: 0\n", r"seeds must be an integer in \[1, 100000\]"),
         ("heldout: 2.5\n", "heldout must be an integer"),
         ("- 1\n- 2\n", "must hold a mapping"),
@@ -209,12 +210,20 @@ def test_malformed_grid_files_are_clear_errors(tmp_path, text, match):
         Grid.from_yaml(path)
 
 
+def test_a_binary_grid_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "grid.yml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(BenchError, match="is not UTF-8 text"):
+        Grid.from_yaml(path)
+
+
 def test_cli_reports_bad_input_as_usage_errors(tmp_path, capsys):
     for argv, match in (
         (["--policy", "baseline:lqr"], "unknown preset"),
         (["--grid", str(tmp_path / "missing.yml")], "does not exist"),
         (["--mu-theta", "low"], "--mu-theta takes numbers"),
         (["--policy", "baseline:p", "--policy", "baseline:p"], "labels must differ"),
+        (["--chunk", "0"], "--chunk must be at least 1"),
     ):
         with pytest.raises(SystemExit) as exit_info:
             main([*argv, "--out", str(tmp_path / "x"), "--no-progress"])
