@@ -29,9 +29,6 @@ from exo_bench.harness import (
 )
 from exo_bench.metrics import format_ci, mean_ci, nan_to_none
 
-#: The environment of a classical preset unless ``--env`` names another.
-BASELINE_ENV = "exo_env/BowdenForce-v0"
-
 
 def load_policy(spec: str, env_id: str | None = None) -> Policy:
     """The policy of a spec as exo-bench reads it (``baseline:PRESET``, ``sb3:PATH``,
@@ -40,7 +37,7 @@ def load_policy(spec: str, env_id: str | None = None) -> Policy:
     from exo_bench.policies import load_policy as parse
 
     try:
-        return parse(spec, env_id or (BASELINE_ENV if spec.startswith("baseline:") else None))
+        return parse(spec, env_id)
     except (BenchError, ModelError) as err:
         raise SystemExit(f"error: {err}") from None
 

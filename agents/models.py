@@ -13,14 +13,13 @@ This module is the only one that knows that layout and the pretrained folder: ``
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from agents.config import ALGORITHMS, ConfigError, TrainConfig
-from exo_env.options import AGENT_KEYWORDS
+from exo_env.options import AGENT_KEYWORDS, did_you_mean
 
 #: The shipped agents, one folder each.
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
@@ -183,8 +182,7 @@ def pretrained_names() -> list[str]:
 def pretrained(name: str) -> Path:
     """The model file of the shipped agent ``name``; :class:`ModelError` if none is shipped."""
     if name not in pretrained_names():
-        close = difflib.get_close_matches(name, pretrained_names(), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(name, pretrained_names())
         raise ModelError(
             f"no pretrained model {name!r}{hint} in {PRETRAINED}; shipped: "
             f"{', '.join(pretrained_names()) or 'none'}"

@@ -14,7 +14,6 @@ kept. Policies see the same conditions and the same noise seeds (a paired compar
 
 from __future__ import annotations
 
-import difflib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -25,6 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from exo_bench.metrics import episode_metrics
+from exo_env.options import did_you_mean
 from exo_env.seeds import TEST_SEED
 
 #: Reference profiles with a gait cycle (their peaks are also scored per place in the cycle).
@@ -167,10 +167,9 @@ def baseline_policy(name: str, env_id: str = "exo_env/BowdenForce-v0") -> Policy
     from baselines import PRESETS
 
     if name not in PRESETS:
-        close = difflib.get_close_matches(name, PRESETS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise BenchError(
-            f"unknown preset {name!r} in baseline:{name}{hint}; presets: {', '.join(PRESETS)}"
+            f"unknown preset {name!r} in baseline:{name}{did_you_mean(name, PRESETS)}; "
+            f"presets: {', '.join(PRESETS)}"
         )
     return Policy(
         label=PRESET_LABELS.get(name, name),

@@ -14,12 +14,11 @@ and a batched ``predict`` as in stable-baselines3. Specs name where a policy com
 
 from __future__ import annotations
 
-import difflib
-from collections.abc import Sequence
 from pathlib import Path
 
 from agents.models import PRETRAINED, ModelError, load_model, pretrained, pretrained_names
 from exo_bench.harness import BenchError, Policy, baseline_policy
+from exo_env.options import did_you_mean
 
 __all__ = ["PRETRAINED", "REFERENCE_POLICY", "BenchError", "Policy", "load_policy"]
 
@@ -29,12 +28,6 @@ REFERENCE_POLICY = "baseline:dob_ffpd"
 
 #: The schemes of a policy spec.
 SCHEMES = ("baseline", "sb3", "pretrained")
-
-
-def _did_you_mean(word: str, choices: Sequence[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest of ``choices`` to ``word``, or nothing."""
-    close = difflib.get_close_matches(word, choices, n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _spec_help() -> str:
@@ -75,7 +68,7 @@ def load_policy(spec: str, env_id: str | None = None) -> Policy:
             policy = Policy.from_model(load_model(pretrained(arg)), text, label=arg)
         else:
             raise BenchError(
-                f"unknown policy scheme {scheme!r} in {spec!r}{_did_you_mean(scheme, SCHEMES)}; "
+                f"unknown policy scheme {scheme!r} in {spec!r}{did_you_mean(scheme, SCHEMES)}; "
                 f"expected {_spec_help()}"
             )
     except ModelError as err:

@@ -8,7 +8,8 @@ read their options through :func:`reset_params`; the values are checked by the c
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import difflib
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 #: The reset options the environments accept.
@@ -32,6 +33,13 @@ AGENT_KEYWORDS = (
     "observe_base",
     "clip_command",
 )
+
+
+def did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices`` to a misspelt ``word``, or
+    nothing: the hint every name lookup of the project's command lines gives."""
+    close = difflib.get_close_matches(word, choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def reset_params(options: Any) -> dict[str, float] | None:
