@@ -1,40 +1,89 @@
-"""Checkpoints that survive crashes and interruptions.
+"""Checkpoints that survive crashes, kills and interruptions.
 
-Every file is written to a temporary name in the same folder and renamed into place
-(``os.replace``, atomic on POSIX), so a checkpoint is either complete or absent: a crash or a
-kill mid-write never leaves a truncated file under a checkpoint's name, and never overwrites
-the last good one. SIGINT and SIGTERM during training stop it at the next environment step and
-save a checkpoint (model, replay buffer, normaliser statistics) before the process exits.
+Every file is written to a temporary name in the same folder, flushed to disk and renamed into
+place (``os.replace``, atomic on POSIX), so a file is either complete or absent: a crash or a
+kill mid-write never leaves a truncated file under a checkpoint's name (a temporary file left
+by a kill is named ``.NAME.*.partial.EXT``, which ``--resume`` never takes, and is removed when
+training next starts in that run folder).
+
+A checkpoint is its model file (``rl_model_<steps>_steps.zip``) and the side files beside it:
+replay buffer (off-policy) and normaliser statistics. The model file is what ``--resume``
+takes, and it is renamed into place last, after its side files, so a model file always has
+the side files of its own save; a save at a step count that already has a checkpoint (the stop
+checkpoint at the periodic one's step, or training after a resume from an earlier one) first
+removes that model file, so that a save cut short between its renames leaves no model beside
+side files of another save.
+
+SIGINT and SIGTERM during training stop it at the next environment step and save a checkpoint
+before the process exits (:class:`StopOnSignal`); while that checkpoint is being written a
+further SIGINT or SIGTERM is held (with a message) and the process exits once it is written.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import sys
+import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from types import FrameType
+from types import FrameType, TracebackType
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
 PREFIX = "rl_model"
+#: The infix of temporary files (``.NAME.<random>.partial.EXT``).
+PARTIAL = ".partial"
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
-    """Calls ``write(tmp)`` for a temporary file beside ``path``, then renames it to ``path``."""
+def _stage(path: Path, write: Callable[[Path], None]) -> Path:
+    """``write(tmp)`` for a new temporary file beside ``path``, flushed to disk; returns it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    fd, name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.stem}.", suffix=f"{PARTIAL}{path.suffix}"
+    )
+    os.close(fd)
+    tmp = Path(name)
     try:
         write(tmp)
         with tmp.open("rb") as f:
             os.fsync(f.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
+
+
+def _sync_folder(folder: Path) -> None:
+    """Flushes ``folder``'s entries (the renames into it) to disk."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+    """Calls ``write(tmp)`` for a temporary file beside ``path``, then renames it to ``path``."""
+    tmp = _stage(path, write)
+    try:
         os.replace(tmp, path)
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        tmp.unlink(missing_ok=True)
+    _sync_folder(path.parent)
     return path
+
+
+def remove_partial_files(folder: Path) -> list[Path]:
+    """Removes the temporary files a killed save left in ``folder``; returns them."""
+    if not folder.is_dir():
+        return []
+    stale = [p for p in folder.glob(f".*{PARTIAL}.*") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 def checkpoint_paths(folder: Path, steps: int) -> dict[str, Path]:
@@ -49,15 +98,34 @@ def checkpoint_paths(folder: Path, steps: int) -> dict[str, Path]:
 def save_checkpoint(model: Any, folder: Path) -> Path:
     """Saves model, replay buffer (off-policy) and normaliser (if any); returns the model path.
 
-    The side files are written first, so a model file always has its companions.
+    Every file is staged under a temporary name first; then the model file of an earlier save
+    at this step count goes, the side files are renamed into place and the model file last.
     """
     paths = checkpoint_paths(folder, int(model.num_timesteps))
+    writes: dict[str, Callable[[Path], None]] = {}
     if getattr(model, "replay_buffer", None) is not None:
-        atomic_write(paths["replay_buffer"], model.save_replay_buffer)
+        writes["replay_buffer"] = model.save_replay_buffer
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        atomic_write(paths["vecnormalize"], lambda p: normalizer.save(str(p)))
-    return atomic_write(paths["model"], model.save)
+        writes["vecnormalize"] = lambda p: normalizer.save(str(p))
+    writes["model"] = model.save
+    staged: dict[str, Path] = {}
+    try:
+        for key, write in writes.items():
+            staged[key] = _stage(paths[key], write)
+        paths["model"].unlink(missing_ok=True)
+        for key in ("replay_buffer", "vecnormalize"):
+            if key in staged:
+                os.replace(staged[key], paths[key])
+            else:
+                paths[key].unlink(missing_ok=True)  # not part of this save
+        _sync_folder(folder)
+        os.replace(staged["model"], paths["model"])
+        _sync_folder(folder)
+    finally:
+        for tmp in staged.values():
+            tmp.unlink(missing_ok=True)
+    return paths["model"]
 
 
 class AtomicCheckpoint(BaseCallback):
@@ -75,26 +143,51 @@ class AtomicCheckpoint(BaseCallback):
 
 
 class StopOnSignal(BaseCallback):
-    """Stops training at the next step after SIGINT or SIGTERM (handlers installed while
-    training runs in the main thread; the previous ones are restored after)."""
+    """Stops training at the next step after SIGINT or SIGTERM.
+
+    Used as a context manager around training and the writes that follow it (the stop
+    checkpoint, the final model): inside, SIGINT and SIGTERM only record the first signal
+    (:attr:`received`), so a second Ctrl-C or a SIGTERM never cuts a checkpoint short; the
+    first of those later ones prints that the checkpoint is being written, and the caller exits
+    once it is (with status ``128 + received``). The handlers are installed in the main thread
+    only (signals reach no other; a Ray Tune trial runs in another one) and the previous ones
+    are restored on leaving.
+    """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
         super().__init__()
         self.received: int | None = None
+        self.held: list[int] = []
         self._previous: dict[int, Any] = {}
 
     def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.received = signum
+        if self.received is None:
+            self.received = signum
+            return
+        self.held.append(signum)
+        if len(self.held) == 1:
+            # os.write, not print: a handler may run while the main code is inside a print.
+            name = signal.Signals(signum).name
+            os.write(
+                sys.stderr.fileno(),
+                f"{name}: held until the checkpoint being written is complete; exiting "
+                "then\n".encode(),
+            )
 
-    def _on_training_start(self) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return  # signals reach the main thread only (a Ray Tune trial runs in another one)
-        for s in self.SIGNALS:
-            self._previous[s] = signal.signal(s, self._handler)
+    def __enter__(self) -> StopOnSignal:
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._previous[s] = signal.signal(s, self._handler)
+        return self
 
-    def _on_training_end(self) -> None:
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
         for s, handler in self._previous.items():
             signal.signal(s, handler)
         self._previous.clear()

@@ -19,7 +19,8 @@ with its step count, replay buffer, normaliser, evaluation log and saved config
 (``--timesteps`` sets a new total; ``--eval-freq``, ``--eval-episodes`` and
 ``--checkpoint-freq`` replace the run's own). SIGINT or SIGTERM stops training at the next
 step, saves a checkpoint, prints the ``--resume`` command and exits with status 128 + the
-signal number.
+signal number; a further SIGINT or SIGTERM while the checkpoint is being written is held (with
+a message) until it is complete.
 
 Residual-learning practice (Silver et al. 2018, "Residual Policy Learning"): with
 ``zero_init_actor`` the actor's last layer starts at zero, so a residual agent starts exactly at
@@ -182,7 +183,13 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.checkpoints import AtomicCheckpoint, StopOnSignal, atomic_write, save_checkpoint
+    from agents.checkpoints import (
+        AtomicCheckpoint,
+        StopOnSignal,
+        atomic_write,
+        remove_partial_files,
+        save_checkpoint,
+    )
 
     if not 0 <= config.seed < SEED_LIMIT:
         raise SystemExit(
@@ -198,6 +205,8 @@ def train(
         checkpoint_steps(resume)
     previous_wall = (config.wall_time_s or 0.0) if resume is not None else 0.0
     out.mkdir(parents=True, exist_ok=True)
+    for folder in (out, out / "checkpoints"):
+        remove_partial_files(folder)
     n_envs = config.n_envs
     norm_obs, norm_reward = config.normalize
     env = make_env(config.env_id, n_envs, config.seed * TRAIN_SEED_STRIDE, config.env_kwargs)
@@ -242,30 +251,35 @@ def train(
     config.save(out / CONFIG_FILE)
     start = time.perf_counter()
     remaining = max(config.total_timesteps - model.num_timesteps, 0)
-    model.learn(
-        total_timesteps=remaining,
-        callback=callbacks,
-        progress_bar=progress,
-        reset_num_timesteps=resume is None,
-        tb_log_name=config.algo,
-    )
-    wall = time.perf_counter() - start
-    config.wall_time_s = round(wall + previous_wall, 1)
-    config.timesteps = int(model.num_timesteps)
-    if stop.received is not None:
-        checkpoint = save_checkpoint(model, out / "checkpoints")
-        config.interrupted = {"signal": signal_name(stop.received), "checkpoint": str(checkpoint)}
-        config.save(out / CONFIG_FILE)
-        print(
-            f"{signal_name(stop.received)}: stopped at {model.num_timesteps} steps; checkpoint "
-            f"{checkpoint}; continue with --resume {checkpoint}",
-            file=sys.stderr,
+    # Inside, SIGINT and SIGTERM stop training and are then held until the files are written.
+    with stop:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            progress_bar=progress,
+            reset_num_timesteps=resume is None,
+            tb_log_name=config.algo,
         )
-        raise SystemExit(128 + stop.received)
-    atomic_write(out / MODEL_FILE, model.save)
-    if norm_obs or norm_reward:
-        atomic_write(out / NORMALIZER_FILE, lambda p: env.save(str(p)))
-    config.save(out / CONFIG_FILE)
+        wall = time.perf_counter() - start
+        config.wall_time_s = round(wall + previous_wall, 1)
+        config.timesteps = int(model.num_timesteps)
+        if stop.received is not None:
+            checkpoint = save_checkpoint(model, out / "checkpoints")
+            config.interrupted = {
+                "signal": signal_name(stop.received),
+                "checkpoint": str(checkpoint),
+            }
+            config.save(out / CONFIG_FILE)
+            print(
+                f"{signal_name(stop.received)}: stopped at {model.num_timesteps} steps; "
+                f"checkpoint {checkpoint}; continue with --resume {checkpoint}",
+                file=sys.stderr,
+            )
+            raise SystemExit(128 + stop.received)
+        atomic_write(out / MODEL_FILE, model.save)
+        if norm_obs or norm_reward:
+            atomic_write(out / NORMALIZER_FILE, lambda p: env.save(str(p)))
+        config.save(out / CONFIG_FILE)
     print(
         json.dumps(
             {
@@ -275,6 +289,9 @@ def train(
             }
         )
     )
+    if stop.received is not None:  # it came while the final model was being written
+        print(f"{signal_name(stop.received)}: after training had finished", file=sys.stderr)
+        raise SystemExit(128 + stop.received)
     return out / MODEL_FILE
 
 
@@ -476,11 +493,11 @@ def main(argv: list[str] | None = None) -> None:
         if v is not None
     }
     try:
+        resume: Path | None = None
         if args.resume:
-            resume: Path | None = Path(args.resume)
+            resume = Path(args.resume)
             config, out = resume_config(resume, command, timesteps=args.timesteps, **settings)
         else:
-            resume = None
             config = TrainConfig.resolve(
                 args.algo,
                 args.env,

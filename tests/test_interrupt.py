@@ -111,3 +111,106 @@ def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path):
         train.main(["--resume", str(out / "checkpoints" / "rl_model_9_steps.zip")])
     with pytest.raises(SystemExit, match="not a checkpoint"):
         train.main(["--resume", str(out / "model.zip"), "--no-progress"])
+
+
+def _partial_files(folder: Path) -> list[Path]:
+    return list(folder.glob(".*partial*")) if folder.is_dir() else []
+
+
+@pytest.mark.parametrize("second", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_second_signal_is_held_until_the_stop_checkpoint_is_written(tmp_path, second):
+    """Ctrl-C, then Ctrl-C (or SIGTERM) again while the stop checkpoint is being written: the
+    checkpoint is completed, the process says why it waits and exits once it is written."""
+    out = tmp_path / "run"
+    proc = start(out, "sac", "true")
+    folder = out / "checkpoints"
+    wait_for(folder / "rl_model_512_steps.zip", proc)
+    while _partial_files(folder):  # not during a periodic checkpoint
+        time.sleep(0.001)
+    proc.send_signal(signal.SIGINT)
+    # The stop checkpoint stages its files (the replay buffer first) under temporary names:
+    # the second signal comes while one of them is being written.
+    deadline = time.monotonic() + 60
+    while not _partial_files(folder):
+        assert proc.poll() is None, "exited before the stop checkpoint was seen being written"
+        assert time.monotonic() < deadline, "the stop checkpoint was never seen being written"
+        time.sleep(0.0005)
+    proc.send_signal(second)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGINT, err
+    assert "Traceback" not in err and "SIGINT: stopped at" in err
+    held = [line for line in err.splitlines() if "held until the checkpoint" in line]
+    assert held == [
+        f"{second.name}: held until the checkpoint being written is complete; exiting then"
+    ], err
+    config = yaml.safe_load((out / "config.yml").read_text())
+    checkpoint = Path(config["interrupted"]["checkpoint"])
+    steps = config["timesteps"]
+    assert checkpoint.is_file()
+    for side in ("replay_buffer", "vecnormalize"):
+        assert (folder / f"rl_model_{side}_{steps}_steps.pkl").is_file(), side
+    assert not _partial_files(folder)
+    # A temporary file a kill left behind is never taken and goes when training starts again.
+    stale = folder / f".rl_model_replay_buffer_{steps + 64}_steps.x1y2.partial.pkl"
+    stale.write_bytes(b"half a buffer")
+    train.main(
+        ["--resume", str(checkpoint), "--timesteps", str(steps + 256), "--no-progress"]
+        + ["--eval-freq", "256", "--eval-episodes", "1"]
+    )
+    assert yaml.safe_load((out / "config.yml").read_text())["timesteps"] >= steps + 256
+    assert not stale.exists()
+
+
+def _sac_model(out: Path):
+    """A small SAC model with a few hundred transitions in its buffer."""
+    from agents import config as train_config
+
+    hyperparams = train_config.load_hyperparams("sac", ENV)
+    hyperparams.update({"learning_starts": 64, "batch_size": 32, "buffer_size": 2000})
+    env = train.make_env(ENV, 2, 0, hyperparams["env_kwargs"])
+    model = train.build_model("sac", hyperparams, env, 0, None)
+    model.learn(total_timesteps=128)
+    return model
+
+
+@pytest.mark.parametrize("fails_at", ["writing the model", "renaming the model"])
+def test_a_save_cut_short_never_pairs_a_model_with_another_saves_buffer(
+    tmp_path, monkeypatch, fails_at
+):
+    """A save at a step count that already has a checkpoint (the stop checkpoint at the
+    periodic one's step, training after a resume from an earlier one) that dies part-way
+    leaves either the old checkpoint whole or no model file at that step: never the old model
+    beside the new buffer, nor a temporary file."""
+    from agents import checkpoints
+
+    folder = tmp_path / "checkpoints"
+    model = _sac_model(tmp_path)
+    paths = checkpoints.checkpoint_paths(folder, int(model.num_timesteps))
+    checkpoints.save_checkpoint(model, folder)
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    model.replay_buffer.rewards[:] += 1.0  # the next save's buffer differs from this one
+    if fails_at == "writing the model":
+
+        def broken_save(path, *args, **kwargs):
+            Path(path).write_bytes(b"half a model")
+            raise OSError("disk full")
+
+        monkeypatch.setattr(model, "save", broken_save)
+    else:
+        replace = checkpoints.os.replace
+
+        def broken_replace(src, dst):
+            if Path(dst) == paths["model"]:
+                raise OSError("killed")
+            replace(src, dst)
+
+        monkeypatch.setattr(checkpoints.os, "replace", broken_replace)
+    with pytest.raises(OSError):
+        checkpoints.save_checkpoint(model, folder)
+    assert not _partial_files(folder)
+    after = {p.name: p.read_bytes() for p in folder.iterdir()}
+    if fails_at == "writing the model":
+        assert after == before  # nothing was renamed: the old checkpoint is whole
+    else:
+        assert paths["model"].name not in after  # no model beside the new buffer
+        assert after[paths["replay_buffer"].name] != before[paths["replay_buffer"].name]
