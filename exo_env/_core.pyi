@@ -125,7 +125,7 @@ class BatchCore:
     ) -> None: ...
     def step(
         self,
-        actions: npt.NDArray[np.float32],
+        actions: npt.NDArray[np.float64],
         obs: npt.NDArray[np.float32],
         rewards: npt.NDArray[np.float64],
         terminated: npt.NDArray[np.bool_],

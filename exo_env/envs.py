@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import inspect
+from array import array
+from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
@@ -78,7 +80,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ARGUMENTS
 
-    ``render_mode``: ``None`` or ``"rgb_array"``. A ``reference`` dict ``{"name": "csv",
+    ``render_mode``: ``None`` or ``"rgb_array"`` (``render()`` draws the episode's latest
+    ``RENDER_HISTORY`` = 20,000 agent steps). A ``reference`` dict ``{"name": "csv",
     "path": ...}`` loads a user profile (columns ``time,force``).
 
     ``reset(options={"params": {...}})`` fixes parameters for that episode (after randomisation).
@@ -103,7 +106,8 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.keywords: dict[str, Any] = {**self.default_keywords(), **options}
         if "reference" in options:
             options["reference"] = load_reference(options["reference"])
-        self._core = _core.CoreEnv(residual="residual" in self._GROUPS, **options)
+        self._options = options
+        self._core: Any = _core.CoreEnv(residual="residual" in self._GROUPS, **options)
         self.render_mode = render_mode
         self.observation_names: list[str] = list(self._core.observation_names)
         self.observation_scales = np.asarray(self._core.observation_scales, dtype=np.float64)
@@ -113,7 +117,60 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.max_steps: int = self._core.max_steps
         self.dt: float = self._core.step_seconds
         self._seeded = False
-        self._history: dict[str, list[float]] = {}
+        self._history: dict[str, deque[float]] = {}
+        # What get_state() needs to rebuild this state exactly: the resets since the last
+        # seeded one (seed, parameters) and the actions of the running episode.
+        self._resets: list[tuple[int | None, dict[str, float] | None]] = []
+        self._actions = array("d")
+
+    def get_state(self) -> dict[str, Any]:
+        """The environment's whole state as plain, picklable data (``set_state`` restores it).
+
+        The simulation is deterministic, so the state is the construction keywords, the resets
+        since the last seeded one and the running episode's actions; ``set_state`` replays
+        them, which makes a restored copy continue bit-exactly as the original would (a branch
+        of a rollout). ``pickle`` and ``copy.deepcopy`` use it.
+        """
+        return {
+            "options": dict(self._options),
+            "render_mode": self.render_mode,
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+            "seeded": self._seeded,
+            "resets": list(self._resets),
+            "actions": self._actions.tolist(),
+            "history": {k: list(v) for k, v in self._history.items()},
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restores a state of ``get_state`` (of an environment with the same keywords)."""
+        if dict(state["options"]) != self._options or state["render_mode"] != self.render_mode:
+            raise ValueError(
+                "set_state: the state is of an environment with other keywords; make one with "
+                "the same keywords (type(env)(**state['options'])) or unpickle it"
+            )
+        for seed, params in state["resets"]:
+            self._core.reset(seed=seed, params=params)
+        for a in state["actions"]:
+            self._core.step(a)
+        self._resets = list(state["resets"])
+        self._actions = array("d", state["actions"])
+        self._np_random = state["np_random"]
+        self._np_random_seed = state["np_random_seed"]
+        self._seeded = state["seeded"]
+        self._history = {k: deque(v, maxlen=RENDER_HISTORY) for k, v in state["history"].items()}
+
+    def __getstate__(self) -> dict[str, Any]:
+        return self.get_state()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        type(self).__init__(self, render_mode=state["render_mode"], **state["options"])
+        self.set_state(state)
+
+    def close(self) -> None:
+        """Releases the simulator; any later call on this environment raises ``RuntimeError``."""
+        self._core = _Closed()
+        super().close()
 
     @classmethod
     def default_keywords(cls) -> dict[str, Any]:
@@ -124,6 +181,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         check_seed(seed)
+        seed = None if seed is None else int(seed)  # numpy integers too
         super().reset(seed=seed)
         params = reset_params(options)
         if seed is not None:
@@ -134,8 +192,15 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
             core_seed = None
         self._seeded = True
         obs, info = self._core.reset(seed=core_seed, params=params)
+        if core_seed is not None:
+            self._resets = []
+        self._resets.append((core_seed, params))
+        self._actions = array("d")
         if self.render_mode is not None:
-            self._history = {k: [info[k]] for k in ("time", "force", "force_measured", "force_ref")}
+            self._history = {
+                k: deque([info[k]], maxlen=RENDER_HISTORY)
+                for k in ("time", "force", "force_measured", "force_ref")
+            }
         return obs, info
 
     def step(
@@ -150,6 +215,7 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         if a.shape != (1,):
             raise ValueError(f"action must have shape (1,), got shape {a.shape}")
         obs, reward, terminated, truncated, info = self._core.step(float(a[0]))
+        self._actions.append(float(a[0]))
         if self.render_mode is not None:
             for k, values in self._history.items():
                 values.append(info[k])
@@ -180,6 +246,17 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     def reference_values(self, times: np.ndarray) -> np.ndarray:
         """The episode's reference at ``times``: rows of value and first three derivatives."""
         return self._core.reference_values(np.ascontiguousarray(times, dtype=np.float64))
+
+
+#: Agent steps that ``render()`` draws: the latest ones of the episode.
+RENDER_HISTORY = 20_000
+
+
+class _Closed:
+    """Stands in for the simulator of a closed environment."""
+
+    def __getattr__(self, name: str) -> Any:
+        raise RuntimeError("this environment is closed; make a new one")
 
 
 class BowdenForceResidualEnv(BowdenForceEnv):

@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from exo_env.envs import check_seed
 from exo_env.options import reset_params
 from exo_env.vector import ENV_CLASSES, RustBatch
 
@@ -74,7 +75,6 @@ class RustVecEnv(VecEnv):
             self._batch.num_envs, self._template.observation_space, self._template.action_space
         )
         self._actions: np.ndarray | None = None
-        self._infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if seed is not None:
             self.seed(seed)
 
@@ -103,20 +103,15 @@ class RustVecEnv(VecEnv):
         b = self._batch
         b.step(self._actions)
         self._actions = None
-        # Empty info dicts are reused from step to step (making 1024 new ones costs more than
-        # the stepping of a small batch); any dict that something has filled since is replaced.
-        infos = self._infos
-        if any(infos):
-            for i, info in enumerate(infos):
-                if info:
-                    infos[i] = {}
+        # Fresh dicts each step: a caller (a wrapper, a callback) may keep or fill them.
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         dones = b.terminated | b.truncated
         for k in np.flatnonzero(dones).tolist():
             infos[k] = {
                 "terminal_observation": b.final_obs[k].copy(),
                 "TimeLimit.truncated": bool(b.truncated[k] and not b.terminated[k]),
             }
-        return b.obs.copy(), b.rewards.astype(np.float32), dones, list(infos)
+        return b.obs.copy(), b.rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
         pass
@@ -161,7 +156,11 @@ class RustVecEnv(VecEnv):
             )
         if method_args:
             raise ValueError("reset takes keyword arguments only (seed, options)")
+        unknown = sorted(set(method_kwargs) - {"seed", "options"})
+        if unknown:
+            raise ValueError(f"reset takes seed and options, got {unknown}")
         seed = method_kwargs.get("seed")
+        check_seed(seed)
         params = reset_params(method_kwargs.get("options"))
         results = []
         for i in self._get_indices(indices):
@@ -178,4 +177,16 @@ class RustVecEnv(VecEnv):
         return [None for _ in range(self.num_envs)]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        return super().seed(seed)
+        check_seed(seed)
+        return super().seed(None if seed is None else int(seed))
+
+    def _get_indices(self, indices: VecEnvIndices) -> list[int]:
+        chosen = list(super()._get_indices(indices))
+        for i in chosen:
+            if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+                raise ValueError(f"indices must be integers, got {i!r}")
+            if not 0 <= i < self.num_envs:
+                raise ValueError(
+                    f"indices: {i} is out of range: allowed 0 <= index <= {self.num_envs - 1}"
+                )
+        return [int(i) for i in chosen]

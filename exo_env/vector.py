@@ -13,7 +13,9 @@ environment ``i`` is bit-identical to a single ``BowdenForceEnv`` reset with ``s
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -47,7 +49,7 @@ class RustBatch:
         self.template = template
         if each is not None:  # one configuration per environment
             self.core = _core.BatchCore.from_templates([e._core for e in each])
-        else:
+        else:  # the core checks the range (at least 1, within the batch memory budget)
             self.core = _core.BatchCore(int(num_envs), template._core)
         self.num_envs = len(self.core)
         dim = len(template.observation_names)
@@ -56,7 +58,7 @@ class RustBatch:
         self.rewards = np.zeros(self.num_envs, dtype=np.float64)
         self.terminated = np.zeros(self.num_envs, dtype=bool)
         self.truncated = np.zeros(self.num_envs, dtype=bool)
-        self.actions = np.zeros(self.num_envs, dtype=np.float32)
+        self._stepping = threading.Lock()
 
     def reset(
         self,
@@ -64,27 +66,46 @@ class RustBatch:
         params: dict[str, float] | None = None,
     ) -> None:
         """Resets every environment; ``seeds[i]`` for environment ``i`` (``None``: continue)."""
-        if params is None and seeds is not None and _consecutive(seeds):
-            self.core.reset(self.obs, seed=int(seeds[0]))  # type: ignore[arg-type]
-            return
-        if params is None and seeds is None:
-            self.core.reset(self.obs)
-            return
-        for i in range(self.num_envs):
-            seed = None if seeds is None else seeds[i]
-            seed = None if seed is None else int(seed)
-            self.core.reset_one(i, self.obs[i], seed=seed, params=params)
+        with self.exclusive("reset"):
+            if params is None and seeds is not None and _consecutive(seeds):
+                self.core.reset(self.obs, seed=int(seeds[0]))  # type: ignore[arg-type]
+                return
+            if params is None and seeds is None:
+                self.core.reset(self.obs)
+                return
+            for i in range(self.num_envs):
+                seed = None if seeds is None else seeds[i]
+                seed = None if seed is None else int(seed)
+                self.core.reset_one(i, self.obs[i], seed=seed, params=params)
 
     def step(self, actions: Any) -> None:
+        """Steps every environment; the actions are checked as float64, like a single env's.
+
+        One step at a time: a second thread's step while one runs is a ``RuntimeError`` (the
+        buffers are the batch's own, so concurrent steps could only mix results).
+        """
         a = np.asarray(actions)
         if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
             raise ValueError(f"actions must be a real number array, got dtype {a.dtype}")
-        np.copyto(self.actions, a.reshape(self.num_envs), casting="unsafe")
-        self.core.step(
-            self.actions, self.obs, self.rewards, self.terminated, self.truncated, self.final_obs
-        )
+        a = np.ascontiguousarray(a.reshape(self.num_envs), dtype=np.float64)
+        with self.exclusive("step"):
+            out = (self.obs, self.rewards, self.terminated, self.truncated, self.final_obs)
+            self.core.step(a, *out)
+
+    @contextmanager
+    def exclusive(self, what: str) -> Iterator[None]:
+        """Holds the batch for one call; a concurrent call raises ``RuntimeError``."""
+        if not self._stepping.acquire(blocking=False):
+            raise RuntimeError(
+                f"{what}() called while another thread is inside a call on this batch: "
+                "a batch runs one call at a time (give each thread its own environments)"
+            )
+        try:
+            yield
+        finally:
+            self._stepping.release()
 
     def params(self, index: int) -> dict[str, float]:
         return dict(self.core.params(index))
@@ -170,16 +191,16 @@ class BowdenForceVectorEnv(VectorEnv):
         #: The first environment's keywords (``BowdenForceEnv.keywords``).
         self.keywords = template.keywords
         self.render_mode = None
-        self._all = np.ones(self.num_envs, dtype=bool)
-        self._masks = {f"_{key}": self._all for key in INFO_KEYS}
         self.spec = None
 
     def _infos(self) -> dict[str, Any]:
-        # A fresh table each step (the caller may keep its rows), filled in one pass in Rust.
+        # Fresh arrays each step, one per key (the caller may keep or edit them), the table
+        # filled in one pass in Rust.
         table = np.empty((len(INFO_KEYS), self.num_envs))
         self._batch.core.infos(table)
         infos: dict[str, Any] = dict(zip(INFO_KEYS, table, strict=True))
-        infos.update(self._masks)
+        for key in INFO_KEYS:
+            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         return infos
 
     def reset(

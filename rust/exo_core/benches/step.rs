@@ -82,12 +82,12 @@ fn bench_batch_of(c: &mut Criterion, name: &str, randomization: Randomization) {
         let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
         batch.reset(Some(0), &mut obs).unwrap();
         let mut k = 0u64;
-        let mut actions = vec![0.0f32; n];
+        let mut actions = vec![0.0f64; n];
         let mut run = |iters: u64| {
             let start = Instant::now();
             for _ in 0..iters {
                 k += 1;
-                actions.fill(0.3 * ((k as f32) * 0.004).sin());
+                actions.fill(f64::from(0.3 * ((k as f32) * 0.004).sin()));
                 batch
                     .step(
                         &actions,

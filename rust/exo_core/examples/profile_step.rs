@@ -42,7 +42,7 @@ fn main() {
         });
         let mut stepping = || {
             for k in 0..steps {
-                let actions = vec![0.3 * ((k as f32) * 0.004).sin(); batch];
+                let actions = vec![f64::from(0.3 * ((k as f32) * 0.004).sin()); batch];
                 let out = StepBuffers {
                     obs: &mut obs,
                     rewards: &mut rew,

@@ -10,7 +10,7 @@
 //! reset at once (drawing its next episode from its own master generator), and returns the first
 //! observation of the new episode in `obs`.
 
-use crate::env::{ForceEnv, IntoValidConfig, StepInfo};
+use crate::env::{EnvConfig, ForceEnv, IntoValidConfig, StepInfo, ValidConfig};
 use crate::error::{check_range, Error, Result};
 use crate::plant::{Plant, LANES};
 use crate::scheduler::{for_each_chunk, Rows, Workers};
@@ -40,23 +40,80 @@ pub struct BatchEnv {
     dim: usize,
 }
 
-/// A batch holds between one and ten million environments.
-fn check_count(n: usize) -> Result<()> {
-    check_range("num_envs", n as f64, 1.0, 1e7).map(|_| ())
+/// Memory a batch may take: the environments of a batch need at most this much (estimated
+/// from the configuration by [`bytes_per_env`]), and at most ten million of them.
+pub const MEMORY_BUDGET: usize = 16 << 30;
+
+/// Most environments in a batch, whatever their size.
+pub const MAX_ENVS: usize = 10_000_000;
+
+/// An upper estimate of one environment's memory under `config`: its state, and the delay lines
+/// at the largest delays its randomisation can draw (a shadow copy of the episode doubles it).
+pub fn bytes_per_env(config: &EnvConfig) -> usize {
+    let high = |name: &str| {
+        config
+            .randomization
+            .ranges()
+            .iter()
+            .find(|r| r.name() == name)
+            .map_or_else(|| config.params.get(name).unwrap_or(0.0), |r| r.high)
+    };
+    let dt = config.physics_dt();
+    let samples = (high("loop_delay") / dt).round()
+        + (high("force_delay") / dt).round()
+        + high("command_latency")
+        + 3.0;
+    // State, controllers and reports: about 3 kB measured at the default configuration.
+    let one = std::mem::size_of::<ForceEnv>() + 4096 + 8 * samples as usize;
+    let copies = if config.residual.as_ref().is_some_and(|r| r.harm > 0.0) {
+        2
+    } else {
+        1
+    };
+    one * copies + 2 * std::mem::size_of::<StepInfo>()
+}
+
+/// A batch holds at least one environment, at most ten million, and within [`MEMORY_BUDGET`].
+fn check_count(n: usize, config: &EnvConfig) -> Result<()> {
+    let bytes = bytes_per_env(config);
+    let most = (MEMORY_BUDGET / bytes).clamp(1, MAX_ENVS);
+    check_range("num_envs", n as f64, 1.0, most as f64).map(|_| ())
+}
+
+/// `n` slots, or `MemoryError` where the allocation fails.
+fn reserve<T>(n: usize, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| Error::OutOfMemory {
+        what: what.to_string(),
+        bytes: n.saturating_mul(std::mem::size_of::<T>()),
+    })?;
+    Ok(v)
+}
+
+fn build(configs: impl Iterator<Item = ValidConfig>, n: usize) -> Result<Vec<ForceEnv>> {
+    let mut envs = reserve(n, "a batch of num_envs environments")?;
+    for config in configs {
+        envs.push(ForceEnv::shared(config)?);
+    }
+    Ok(envs)
+}
+
+fn reports(n: usize) -> Result<Vec<StepInfo>> {
+    let mut v = reserve(n, "the batch's step reports")?;
+    v.resize(n, StepInfo::default());
+    Ok(v)
 }
 
 impl BatchEnv {
     /// `n` environments of `config` (call [`BatchEnv::reset`] before stepping).
     pub fn new(config: impl IntoValidConfig, n: usize) -> Result<Self> {
-        check_count(n)?;
         let config = config.into_valid()?;
-        let envs = (0..n)
-            .map(|_| ForceEnv::shared(config.clone()))
-            .collect::<Result<Vec<_>>>()?;
+        check_count(n, &config)?;
+        let envs = build(std::iter::repeat_n(config.clone(), n), n)?;
         Ok(Self {
             dim: config.observation_dim(),
-            final_infos: vec![StepInfo::default(); n],
-            infos: vec![StepInfo::default(); n],
+            final_infos: reports(n)?,
+            infos: reports(n)?,
             envs,
         })
     }
@@ -69,7 +126,22 @@ impl BatchEnv {
             .map(IntoValidConfig::into_valid)
             .collect::<Result<Vec<_>>>()?;
         let n = configs.len();
-        check_count(n)?;
+        if n == 0 {
+            return Err(Error::invalid(
+                "configs",
+                "needs at least one configuration",
+            ));
+        }
+        let bytes: usize = configs.iter().map(|c| bytes_per_env(c)).sum();
+        if bytes > MEMORY_BUDGET || n > MAX_ENVS {
+            return Err(Error::invalid(
+                "configs",
+                format!(
+                    "{n} environments need about {bytes} bytes; a batch may take at most \
+                     {MEMORY_BUDGET} bytes and ten million environments"
+                ),
+            ));
+        }
         let dim = configs[0].observation_dim();
         if let Some(i) = configs.iter().position(|c| c.observation_dim() != dim) {
             return Err(Error::invalid(
@@ -80,14 +152,11 @@ impl BatchEnv {
                 ),
             ));
         }
-        let envs = configs
-            .into_iter()
-            .map(ForceEnv::shared)
-            .collect::<Result<Vec<_>>>()?;
+        let envs = build(configs.into_iter(), n)?;
         Ok(Self {
             envs,
-            final_infos: vec![StepInfo::default(); n],
-            infos: vec![StepInfo::default(); n],
+            final_infos: reports(n)?,
+            infos: reports(n)?,
             dim,
         })
     }
@@ -174,7 +243,7 @@ impl BatchEnv {
     ///
     /// Every action is checked before any environment moves: a NaN, infinite or out-of-range
     /// action is an error naming its index, and the batch is left unchanged.
-    pub fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) -> Result<()> {
+    pub fn step(&mut self, actions: &[f64], out: StepBuffers<'_>) -> Result<()> {
         let n = self.envs.len();
         self.check("actions", actions.len(), n)?;
         self.check("observation buffer", out.obs.len(), n * self.dim)?;
@@ -192,17 +261,20 @@ impl BatchEnv {
                 return Err(if a.is_finite() {
                     Error::OutOfRange {
                         name,
-                        value: a as f64,
+                        value: a,
                         min: -1.0,
                         max: 1.0,
                     }
                 } else {
-                    Error::NotFinite {
-                        name,
-                        value: a as f64,
-                    }
+                    Error::NotFinite { name, value: a }
                 });
             }
+        }
+        if let Some(i) = self.envs.iter().position(ForceEnv::needs_reset) {
+            return Err(Error::State(format!(
+                "environment {i} has no running episode (its reset failed or was interrupted): \
+                 reset the batch before step()"
+            )));
         }
         let dim = self.dim;
         let parts = (
@@ -215,15 +287,18 @@ impl BatchEnv {
             Rows::new(out.truncated, n)?,
             Rows::new(out.final_obs, n)?,
         );
-        for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
-            let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) = chunk;
-            let group = Group {
-                envs,
-                final_infos,
-                infos,
-                actions: &actions[rows],
-            };
-            step_group(group, obs, rewards, terminated, truncated, final_obs, dim)
+        crate::interrupt::held(|| {
+            for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
+                let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) =
+                    chunk;
+                let group = Group {
+                    envs,
+                    final_infos,
+                    infos,
+                    actions: &actions[rows],
+                };
+                step_group(group, obs, rewards, terminated, truncated, final_obs, dim)
+            })
         })
     }
 }
@@ -247,7 +322,7 @@ struct Group<'a> {
     envs: &'a mut [ForceEnv],
     final_infos: &'a mut [StepInfo],
     infos: &'a mut [StepInfo],
-    actions: &'a [f32],
+    actions: &'a [f64],
 }
 
 fn step_group(
@@ -267,7 +342,7 @@ fn step_group(
     } = group;
     // The batch checked the buffers' lengths.
     for (env, &a) in envs.iter_mut().zip(actions) {
-        env.begin_step(a as f64)?;
+        env.begin_step(a)?;
     }
     let mut commands = [0.0f64; GROUP];
     let mut active = [false; GROUP];
@@ -359,8 +434,9 @@ mod tests {
         }
 
         fn step(&mut self, batch: &mut BatchEnv, actions: &[f32]) -> Result<()> {
+            let actions: Vec<f64> = actions.iter().map(|&a| f64::from(a)).collect();
             batch.step(
-                actions,
+                &actions,
                 StepBuffers {
                     obs: &mut self.obs,
                     rewards: &mut self.rew,

@@ -40,6 +40,12 @@ pub enum Error {
     /// An operation that needs state the object does not have yet (for example `step` before `reset`).
     #[error("{0}")]
     State(String),
+    /// A long call stopped by the embedding program's interrupt hook (see [`crate::interrupt`]).
+    #[error("interrupted")]
+    Interrupted,
+    /// An allocation whose size comes from the caller failed.
+    #[error("{what} needs {bytes} bytes, which could not be allocated")]
+    OutOfMemory { what: String, bytes: usize },
 }
 
 /// Result alias for the core.

@@ -24,6 +24,11 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::control::filters::{lag_power, Iir, TransferFunction};
 use crate::error::{check_range, Error, Result};
+use crate::interrupt::Poll;
+
+/// Most delays tried by the grid search: a tenth of a sample apart up to this many, spread
+/// evenly over `[0, max_delay]` beyond (so that the work does not grow with the sample rate).
+pub const MAX_DELAY_GRID: usize = 2000;
 
 /// The identified loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,10 +147,12 @@ fn refine_output_error(
     mut theta: (f64, f64, f64),
     dt: f64,
     start: usize,
-) -> (f64, f64, f64) {
+    poll: &mut Poll,
+) -> Result<(f64, f64, f64)> {
     let mut cost = output_error(u, y, theta, dt, start);
     let mut damping = 1e-6;
     for _ in 0..OE_ITERATIONS {
+        poll.check()?;
         let (b, c, g) = theta;
         let den = vec![c, b, 1.0];
         let sim = simulate(u, g, b, c, dt);
@@ -204,7 +211,7 @@ fn refine_output_error(
             break;
         }
     }
-    theta
+    Ok(theta)
 }
 
 /// Fits the velocity loop to samples `t` (s, uniform), `command` and `speed` (rad/s).
@@ -267,10 +274,22 @@ pub fn identify_velocity_loop(
     };
     // The delay by least squares over the grid (the biased fit still places the delay well),
     // then the output-error fit at that delay.
-    let steps = (settings.max_delay / dt * 10.0).round() as usize;
+    let fine = (settings.max_delay / dt * 10.0).round();
+    let (steps, spacing) = if fine <= MAX_DELAY_GRID as f64 {
+        (fine as usize, 0.1)
+    } else {
+        let span = settings.max_delay / dt;
+        (MAX_DELAY_GRID, span / MAX_DELAY_GRID as f64)
+    };
+    let mut poll = Poll::every(1);
     let mut best: Option<(f64, (f64, f64, f64), f64)> = None;
     for k in 0..=steps {
-        let samples = k as f64 / 10.0;
+        poll.check()?;
+        let samples = if spacing == 0.1 {
+            k as f64 / 10.0
+        } else {
+            k as f64 * spacing
+        };
         let u = shifted(command, samples);
         let Some(theta) = fit(&u, speed, dt, settings.filter_corner, start) else {
             continue;
@@ -290,7 +309,7 @@ pub fn identify_velocity_loop(
         ));
     };
     let u = shifted(command, samples);
-    let (b, c, g) = refine_output_error(&u, speed, theta, dt, start);
+    let (b, c, g) = refine_output_error(&u, speed, theta, dt, start, &mut poll)?;
     Ok(Identified {
         g,
         b,

@@ -23,6 +23,7 @@ pub mod delay;
 pub mod env;
 pub mod error;
 pub mod identify;
+pub mod interrupt;
 pub mod observation;
 pub mod options;
 pub mod params;

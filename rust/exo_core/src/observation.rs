@@ -370,7 +370,14 @@ impl PartialEq for ObservationLayout {
 }
 
 fn preview_name(prefix: &str, horizon: f64) -> String {
-    format!("{prefix}{}ms", (horizon * 1000.0).round() as i64)
+    // Whole milliseconds as integers (`10ms`), others to the microsecond (`10.4ms`).
+    let us = (horizon * 1.0e6).round() as i64;
+    if us % 1000 == 0 {
+        format!("{prefix}{}ms", us / 1000)
+    } else {
+        let ms = format!("{}.{:03}", us / 1000, us % 1000);
+        format!("{prefix}{}ms", ms.trim_end_matches('0'))
+    }
 }
 
 impl ObservationLayout {
@@ -434,10 +441,14 @@ impl ObservationLayout {
                 .strip_prefix(prefix)
                 .and_then(|rest| rest.strip_suffix("ms"))
             {
-                let ms: i64 = ms.parse().map_err(|_| {
-                    Error::invalid("observation_names", format!("bad preview entry `{name}`"))
-                })?;
-                options.preview.push(ms as f64 / 1000.0);
+                let ms: f64 = ms
+                    .parse()
+                    .ok()
+                    .filter(|ms: &f64| ms.is_finite())
+                    .ok_or_else(|| {
+                        Error::invalid("observation_names", format!("bad preview entry `{name}`"))
+                    })?;
+                options.preview.push(ms / 1000.0);
             } else if let Some(spec) = ENTRIES.iter().find(|s| s.name == name) {
                 options.enable(spec.presence);
             } else {
@@ -512,14 +523,25 @@ impl ObservationLayout {
 
     /// Writes the observation of `q` into `obs` (of length [`ObservationLayout::dim`]).
     #[inline]
+    ///
+    /// Every entry is clipped to its bound, so that the observation stays inside the
+    /// observation space for every valid configuration: an entry without a physical bound is
+    /// O(1) in use and only an extreme reference (a sweep of kilonewtons at a kilohertz) drives
+    /// its scaled value past [`UNBOUNDED`].
     pub fn write(&self, q: &Quantities<'_>, obs: &mut [f32]) {
-        write_entries(&self.options, q, &mut obs[..self.slots.len()]);
+        let obs = &mut obs[..self.slots.len()];
+        write_entries(&self.options, q, obs);
+        for (v, slot) in obs.iter_mut().zip(&self.slots) {
+            let bound = slot.spec.bound as f32;
+            *v = v.clamp(-bound, bound);
+        }
     }
 
-    /// Writes entry `index` of physical value `value`.
+    /// Writes entry `index` of physical value `value` (clipped to its bound).
     #[inline]
     pub fn set(&self, index: usize, value: f64, obs: &mut [f32]) {
-        obs[index] = (value / self.slots[index].spec.scale) as f32;
+        let bound = self.slots[index].spec.bound as f32;
+        obs[index] = ((value / self.slots[index].spec.scale) as f32).clamp(-bound, bound);
     }
 
     /// Decodes what a controller reads from one observation.

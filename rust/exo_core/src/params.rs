@@ -189,6 +189,25 @@ pub fn check_param(index: usize, value: f64) -> Result<f64> {
     }
 }
 
+/// The constraints between parameters, over every parameter set between `lo` and `hi`
+/// (field by field): each is checked at its worst corner, so that a randomisation whose ranges
+/// pass can never draw a set that fails. `lo == hi` checks one set; `name` names the offending
+/// parameter in the error (`damping` for a set, `randomize[damping].high` for ranges).
+pub fn check_between(lo: &PlantParams, hi: &PlantParams, name: &str) -> Result<()> {
+    // b_e < 2ζω_n J_e (the I-P loop's proportional gain K_p = 2ζω_n J_e − b_e stays positive):
+    // worst at the largest damping and the smallest ζ, ω_n and J_e.
+    let damping_limit = 2.0 * lo.loop_zeta * lo.loop_omega_n * lo.inertia;
+    if hi.damping >= damping_limit {
+        return Err(Error::OutOfRange {
+            name: name.into(),
+            value: hi.damping,
+            min: 0.0,
+            max: damping_limit,
+        });
+    }
+    Ok(())
+}
+
 impl PlantParams {
     /// Value of the parameter `name`.
     pub fn get(&self, name: &str) -> Result<f64> {
@@ -214,16 +233,7 @@ impl PlantParams {
         for index in 0..N_PARAMS {
             check_param(index, self.get_index(index))?;
         }
-        let damping_limit = 2.0 * self.loop_zeta * self.loop_omega_n * self.inertia;
-        if self.damping >= damping_limit {
-            return Err(Error::OutOfRange {
-                name: "damping".into(),
-                value: self.damping,
-                min: 0.0,
-                max: damping_limit,
-            });
-        }
-        Ok(())
+        check_between(self, self, "damping")
     }
 
     /// Names and values, in canonical order.

@@ -193,6 +193,23 @@ impl Randomization {
         self.ranges.is_empty()
     }
 
+    /// Checks that every draw around `base` passes the constraints between parameters
+    /// (see [`crate::params::check_between`]), so that no episode can fail to start.
+    pub fn check_feasible(&self, base: &PlantParams) -> Result<()> {
+        let (mut lo, mut hi) = (*base, *base);
+        for range in &self.ranges {
+            lo.set_index(range.index, range.low)?;
+            hi.set_index(range.index, range.high)?;
+        }
+        let randomised = |name: &str| self.ranges.iter().any(|r| r.name() == name);
+        let label = if randomised("damping") {
+            "randomize[damping].high"
+        } else {
+            "damping (with the randomised loop_zeta, loop_omega_n and inertia at their lows)"
+        };
+        crate::params::check_between(&lo, &hi, label)
+    }
+
     /// Draws one parameter set: `base` with every listed parameter replaced by a sample.
     ///
     /// Cross-field constraints (such as the damping limit) are checked on the result.

@@ -34,7 +34,8 @@ impl Trace {
     }
 }
 
-/// Runs one full episode of `config` under `controller` from reset with `seed`.
+/// Runs one full episode of `config` under `controller` from reset with `seed` (interruptible,
+/// see [`crate::interrupt`]).
 pub fn run_episode(
     config: impl IntoValidConfig,
     controller: &mut dyn Controller,
@@ -47,7 +48,9 @@ pub fn run_episode(
     controller.reset();
     let mut trace = Trace::default();
     trace.push(env.info(), env.plant().output_angle());
+    let mut poll = crate::interrupt::Poll::new();
     loop {
+        poll.check()?;
         let m = env.layout().decode(&obs);
         let action = controller.action(&m);
         let out = env.step(action, &mut obs)?;

@@ -106,7 +106,10 @@ fn batch_fingerprint() -> u64 {
     h.add_obs(&obs);
     let mut actions = ChaCha8Rng::seed_from_u64(99);
     for _ in 0..900 {
-        let a: Vec<f32> = (0..n).map(|_| actions.random_range(-1.0..=1.0)).collect();
+        // Drawn in float32, as the batch took them before it took float64.
+        let a: Vec<f64> = (0..n)
+            .map(|_| f64::from(actions.random_range(-1.0f32..=1.0)))
+            .collect();
         let out = StepBuffers {
             obs: &mut obs,
             rewards: &mut rew,

@@ -16,6 +16,17 @@ use crate::{params_dict, CoreEnv};
 pub struct BatchCore {
     batch: BatchEnv,
     guard: Guard,
+    /// The actions of the step being taken, copied from the caller's array while the GIL is
+    /// held, so that no other thread can change them half-way through a step.
+    actions: Vec<f64>,
+}
+
+/// `num_envs` as a whole number of at least one (the batch checks the upper bound).
+fn count(num_envs: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let n = crate::convert::number(num_envs, "num_envs")?;
+    exo_core::error::check_integer("num_envs", n, 1.0, exo_core::batch::MAX_ENVS as f64)
+        .map(|n| n as usize)
+        .map_err(to_py)
 }
 
 fn slice_mut<'a, T: numpy::Element>(
@@ -40,10 +51,11 @@ fn slice2_mut<'a>(
 impl BatchCore {
     /// `num_envs` copies of `template`'s configuration.
     #[new]
-    fn new(num_envs: usize, template: PyRef<'_, CoreEnv>) -> PyResult<Self> {
+    fn new(num_envs: &Bound<'_, PyAny>, template: PyRef<'_, CoreEnv>) -> PyResult<Self> {
         Ok(Self {
-            batch: BatchEnv::new(template.config(), num_envs).map_err(to_py)?,
+            batch: BatchEnv::new(template.config(), count(num_envs)?).map_err(to_py)?,
             guard: Guard::default(),
+            actions: Vec::new(),
         })
     }
 
@@ -55,6 +67,7 @@ impl BatchCore {
         Ok(Self {
             batch: BatchEnv::from_configs(configs).map_err(to_py)?,
             guard: Guard::default(),
+            actions: Vec::new(),
         })
     }
 
@@ -102,21 +115,26 @@ impl BatchCore {
         self.guard.inject_fault();
     }
 
-    /// Steps every environment (same-step autoreset), writing into the given arrays.
+    /// Steps every environment (same-step autoreset), writing into the given arrays. The actions
+    /// (float64) are checked, every one, before any environment moves.
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
         py: Python<'_>,
-        actions: PyReadonlyArray1<'_, f32>,
+        actions: PyReadonlyArray1<'_, f64>,
         mut obs: PyReadwriteArray2<'_, f32>,
         mut rewards: PyReadwriteArray1<'_, f64>,
         mut terminated: PyReadwriteArray1<'_, bool>,
         mut truncated: PyReadwriteArray1<'_, bool>,
         mut final_obs: PyReadwriteArray2<'_, f32>,
     ) -> PyResult<()> {
-        let actions = actions
-            .as_slice()
-            .map_err(|_| PyValueError::new_err("actions must be a contiguous array"))?;
+        self.actions.clear();
+        self.actions.extend_from_slice(
+            actions
+                .as_slice()
+                .map_err(|_| PyValueError::new_err("actions must be a contiguous array"))?,
+        );
+        drop(actions);
         let out = StepBuffers {
             obs: slice2_mut(&mut obs, "obs")?,
             rewards: slice_mut(&mut rewards, "rewards")?,
@@ -126,7 +144,7 @@ impl BatchCore {
         };
         self.guard.check("batch")?;
         let fault = self.guard.take_fault();
-        let batch = &mut self.batch;
+        let (batch, actions) = (&mut self.batch, &self.actions);
         let outcome = py.detach(|| guard::run(fault, || batch.step(actions, out)));
         guard::finish(&mut self.guard, "batch", outcome)
     }

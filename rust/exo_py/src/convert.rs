@@ -5,7 +5,7 @@
 use exo_core::options::{Settings, Value};
 use exo_core::params;
 use exo_core::Error;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyMapping, PyString};
 
@@ -13,6 +13,8 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyMapping, PyString};
 pub fn to_py(err: Error) -> PyErr {
     match err {
         Error::State(msg) => PyRuntimeError::new_err(msg),
+        Error::Interrupted => crate::interrupt::take(),
+        Error::OutOfMemory { .. } => PyMemoryError::new_err(err.to_string()),
         other => PyValueError::new_err(other.to_string()),
     }
 }
@@ -49,8 +51,16 @@ fn value_at(obj: &Bound<'_, PyAny>, name: &str, depth: usize) -> PyResult<Value>
     if obj.is_instance_of::<PyInt>() {
         return match obj.extract::<i64>() {
             Ok(i) => Ok(Value::Int(i)),
-            // Beyond i64: as a float, so that range checks report it.
-            Err(_) => Ok(Value::Float(obj.extract::<f64>()?)),
+            // Beyond i64: as a float (infinite beyond a float's range), so that range checks
+            // report it.
+            Err(_) => Ok(Value::Float(obj.extract::<f64>().unwrap_or_else(|_| {
+                let negative = obj.lt(0i64).unwrap_or(false);
+                if negative {
+                    f64::NEG_INFINITY
+                } else {
+                    f64::INFINITY
+                }
+            }))),
         };
     }
     if obj.is_instance_of::<PyFloat>() {

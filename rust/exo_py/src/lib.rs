@@ -24,6 +24,7 @@ use convert::{number, settings_list, to_py};
 mod batch;
 mod controllers;
 mod guard;
+mod interrupt;
 #[cfg(feature = "testing")]
 mod stress;
 
@@ -185,8 +186,14 @@ impl CoreEnv {
         py: Python<'py>,
         times: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let times = times.as_slice()?;
+        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+            return Err(to_py(exo_core::Error::NotFinite {
+                name: format!("times[{i}]"),
+                value: times[i],
+            }));
+        }
         let rows: Vec<Vec<f64>> = times
-            .as_slice()?
             .iter()
             .map(|&t| self.env.reference().eval(t).to_vec())
             .collect();
@@ -415,8 +422,36 @@ fn observation_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
         .collect()
 }
 
+/// Loads NumPy's C API now, while an error can still be an ordinary exception: rust-numpy
+/// loads it at the first array conversion and panics if that fails (a pending Ctrl-C while it
+/// imports NumPy's modules would otherwise reach Python as `PanicException`).
+fn init_numpy(py: Python<'_>) -> PyResult<()> {
+    py.import("numpy")?;
+    let load = || {
+        std::panic::catch_unwind(|| {
+            PyArray1::<f64>::zeros(py, 0, false);
+        })
+        .is_ok()
+    };
+    if load() {
+        return Ok(());
+    }
+    // A failed load is retried: a signal handler that raised during the first has run.
+    if load() {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+            "interrupted while importing exo_env._core",
+        ));
+    }
+    Err(pyo3::exceptions::PyImportError::new_err(
+        "exo_env._core could not load NumPy's C API: is the installed numpy the one the \
+         extension was built for (numpy >= 1.24)?",
+    ))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    init_numpy(m.py())?;
+    interrupt::install();
     m.add_class::<CoreEnv>()?;
     controllers::register(m)?;
     #[cfg(feature = "testing")]

@@ -302,6 +302,33 @@ impl EnvConfig {
         if let Some(r) = &self.residual {
             preset::build(&r.base, self.control_dt, &r.settings.0)?;
         }
+        self.params.validate()?;
+        self.randomization.check_feasible(&self.params)?;
+        let names = self.observation_names();
+        for (i, name) in names.iter().enumerate() {
+            if names[..i].contains(name) {
+                return Err(Error::invalid(
+                    "preview",
+                    format!(
+                        "two horizons give the observation entry `{name}` (horizons are named \
+                         to the microsecond): {:?}",
+                        self.preview
+                    ),
+                ));
+            }
+        }
+        if let Some(p) = &self.pretension {
+            if p.force >= self.safety_force {
+                return Err(Error::invalid(
+                    "pretension.force",
+                    format!(
+                        "{} N must be below safety_force ({} N), or every episode would end at \
+                         its first step",
+                        p.force, self.safety_force
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
 

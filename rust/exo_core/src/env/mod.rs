@@ -229,6 +229,12 @@ impl ForceEnv {
         &self.info
     }
 
+    /// Whether the environment has no running episode (never reset, ended, or its reset
+    /// failed): `step` refuses until `reset`.
+    pub fn needs_reset(&self) -> bool {
+        self.needs_reset
+    }
+
     /// Agent steps taken in this episode.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -279,9 +285,10 @@ impl ForceEnv {
         self.phase = (0.0, 1.0);
         self.phase_step = (std::f64::consts::TAU * self.config.control_dt / self.period).sin_cos();
         self.steps = 0;
+        // An interrupted pre-tensioning leaves an episode that needs a new reset.
+        self.needs_reset = true;
+        let command = self.pretension()?;
         self.needs_reset = false;
-
-        let command = self.pretension();
         self.time = 0.0;
         self.travel_origin = self.encoder.output_angle();
         self.last_action = command / RATED_SPEED;

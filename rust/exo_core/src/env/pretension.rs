@@ -2,17 +2,19 @@
 //! until the force reading exceeds the pre-tension force (see [`super::Pretension`]).
 
 use super::ForceEnv;
+use crate::error::Result;
+use crate::interrupt::Poll;
 use crate::sensors::Encoder;
 
 impl ForceEnv {
     /// Runs the configured pre-tensioning (or one period at rest without); returns the
-    /// output-shaft command it ended with (rad/s).
-    pub(super) fn pretension(&mut self) -> f64 {
+    /// output-shaft command it ended with (rad/s). Interruptible (see [`crate::interrupt`]).
+    pub(super) fn pretension(&mut self) -> Result<f64> {
         let params = self.params;
         let Some(pt) = self.config.pretension.clone() else {
             self.encoder = Encoder::new(&params, self.plant.servo.angle);
             self.control_period(0.0);
-            return 0.0;
+            return Ok(0.0);
         };
         let speed = pt.speed();
         self.plant.start_taut(speed);
@@ -28,12 +30,14 @@ impl ForceEnv {
         self.encoder = Encoder::new(&params, self.plant.servo.angle);
         // At least one period, so that the sensors have been read once.
         let periods = ((pt.timeout / self.config.control_dt).ceil() as u64).max(1);
+        let mut poll = Poll::new();
         for _ in 0..periods {
+            poll.check()?;
             self.control_period(speed);
             if self.info.force_measured > pt.force {
                 break;
             }
         }
-        speed
+        Ok(speed)
     }
 }

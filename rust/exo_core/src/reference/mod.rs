@@ -80,12 +80,14 @@ pub struct Multisine {
 
 /// Samples smoothed by a Gaussian kernel: `Σ_j v_j h N(t − t_j; σ)` on a uniform grid of step
 /// `h = σ/2` (linear interpolation of the user's samples, held constant beyond both ends).
+///
+/// The grid is shared: every environment and episode of a configuration reads one copy.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
     start: f64,
     step: f64,
     sigma: f64,
-    values: Vec<f64>,
+    values: std::sync::Arc<[f64]>,
     end: f64,
 }
 
@@ -368,7 +370,7 @@ impl Reference {
             start,
             step,
             sigma,
-            values: values_grid,
+            values: values_grid.into(),
             end: times[times.len() - 1],
         }))
     }

@@ -1,0 +1,93 @@
+//! Cooperative interruption of long calls.
+//!
+//! The core's long loops (identification, pre-tensioning, rollouts, the stress run) call
+//! [`Poll::check`] every iteration. Every [`INTERVAL`] of wall-clock time it asks the hook the
+//! embedding program installed with [`set_hook`] whether the call should stop (the Python
+//! bindings install one that runs Python's pending signal handlers, so that Ctrl-C lands within
+//! a fraction of a second); without a hook nothing is ever interrupted. An interrupted call
+//! returns [`Error::Interrupted`] and leaves the object it ran on as a failed call would.
+
+use std::cell::Cell;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+
+/// How often a long loop asks the hook.
+pub const INTERVAL: Duration = Duration::from_millis(20);
+
+/// Iterations between two looks at the clock of [`Poll::new`] (a look costs about 20 ns).
+const STRIDE: u32 = 64;
+
+static HOOK: OnceLock<fn() -> bool> = OnceLock::new();
+
+thread_local! {
+    static HELD: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with interruption held on this thread: a batch step, whose environments must all
+/// advance or none, is never stopped half-way (its length is bounded by the batch size).
+pub fn held<T>(f: impl FnOnce() -> T) -> T {
+    let before = HELD.with(|h| h.replace(true));
+    let out = f();
+    HELD.with(|h| h.set(before));
+    out
+}
+
+/// Installs the hook (once per process; later calls are ignored). It returns `true` when the
+/// running call should stop.
+pub fn set_hook(hook: fn() -> bool) {
+    let _ = HOOK.set(hook);
+}
+
+/// The interruption state of one long call.
+#[derive(Debug)]
+pub struct Poll {
+    next: Instant,
+    count: u32,
+    stride: u32,
+}
+
+impl Default for Poll {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Poll {
+    /// A poll for loops of short iterations (it looks at the clock every 64 checks).
+    pub fn new() -> Self {
+        Self::every(STRIDE)
+    }
+
+    /// A poll that looks at the clock every `stride` checks (1 for loops whose iterations may
+    /// each take long).
+    pub fn every(stride: u32) -> Self {
+        Self {
+            next: Instant::now() + INTERVAL,
+            count: 0,
+            stride: stride.max(1),
+        }
+    }
+
+    /// `Err(Error::Interrupted)` once the hook asks to stop; cheap between looks.
+    pub fn check(&mut self) -> Result<()> {
+        self.count += 1;
+        if self.count < self.stride {
+            return Ok(());
+        }
+        self.count = 0;
+        let now = Instant::now();
+        if now < self.next {
+            return Ok(());
+        }
+        self.next = now + INTERVAL;
+        if HELD.with(Cell::get) {
+            return Ok(());
+        }
+        match HOOK.get() {
+            Some(hook) if hook() => Err(Error::Interrupted),
+            _ => Ok(()),
+        }
+    }
+}
