@@ -303,3 +303,33 @@ def test_pickle_and_deepcopy_continue_bit_exactly(harm):
     want = env.reset()[0]
     for c in copies:
         np.testing.assert_array_equal(c.reset()[0], want)
+
+
+def test_a_forked_child_steps_large_batches_without_leaking():
+    # The parent steps a batch big enough for the thread pool; a child forked afterwards has
+    # the pool's state but not its threads, and must not hand it jobs that never run.
+    code = """
+import os, numpy as np
+from exo_env.vector import BowdenForceVectorEnv
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096
+envs = BowdenForceVectorEnv(num_envs=64)
+envs.reset(seed=0)
+for _ in range(10):
+    envs.step(np.zeros(64))
+pid = os.fork()
+if pid == 0:
+    for _ in range(6000):
+        envs.step(np.zeros(64))
+    before = rss()
+    for _ in range(30000):
+        envs.step(np.zeros(64))
+    print(rss() - before, flush=True)
+    os._exit(0)
+os.waitpid(pid, 0)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    # Before, each step leaked about 250 bytes: 7.5 MB over these steps.
+    assert int(out.stdout) < 1_500_000, f"{int(out.stdout)} bytes over 30,000 steps"

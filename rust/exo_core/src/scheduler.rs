@@ -58,7 +58,7 @@ use std::marker::PhantomData;
 use std::ops::Range;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use crate::error::{Error, Result};
 
@@ -177,6 +177,17 @@ pub enum Workers {
     CallerAndPool,
 }
 
+/// The process whose calls first used the pool (and so started its threads).
+static POOL_PROCESS: OnceLock<u32> = OnceLock::new();
+
+/// Whether the pool's threads exist in this process. A child forked after the pool started
+/// inherits the pool's state but not its threads: a job handed to it would never run, and never
+/// be freed, so there the calling thread does all the work.
+fn pool_has_threads() -> bool {
+    let id = std::process::id();
+    *POOL_PROCESS.get_or_init(|| id) == id
+}
+
 /// Runs `f(rows, chunk)` for every chunk of `chunk_rows` rows (the last one may be shorter) of
 /// the slices `parts`, where `rows` is the chunk's range of row indices and `chunk` those rows
 /// of every slice; on the calling thread alone, or shared out as the module describes.
@@ -203,8 +214,10 @@ where
     };
     let chunks = rows.div_ceil(task.chunk_rows);
     let helpers = match workers {
-        Workers::Caller => 0,
-        Workers::CallerAndPool => (rayon::current_num_threads() - 1).min(chunks.saturating_sub(1)),
+        Workers::CallerAndPool if pool_has_threads() => {
+            (rayon::current_num_threads() - 1).min(chunks.saturating_sub(1))
+        }
+        _ => 0,
     };
     // A range is packed in one 64-bit word, 32 bits per end.
     if helpers == 0 || chunks > u32::MAX as usize {
