@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,21 +29,33 @@ def read_profile_csv(
 ) -> tuple[list[float], list[float]]:
     """Reads ``time`` and ``force`` columns (header row required) from a CSV file.
 
-    Raises ``ValueError`` naming the file and the row for a missing column, a non-numeric cell
-    or fewer than two rows; ordering and finiteness are checked by the core.
+    The file is UTF-8 text (a byte-order mark is skipped). Raises ``ValueError`` naming the file
+    and the row for another encoding, a missing or repeated column, a non-numeric cell or fewer
+    than two rows; ordering and finiteness are checked by the core.
     """
     path = Path(path)
     try:
-        handle = path.open(newline="")
+        text = path.read_text(encoding="utf-8-sig")
     except OSError as err:
         raise ValueError(f"reference CSV {str(path)!r} cannot be read: {err.strerror}") from None
-    with handle:
+    except UnicodeDecodeError as err:
+        raise ValueError(
+            f"reference CSV {str(path)!r} is not UTF-8 text (byte {err.start}: "
+            f"{err.object[err.start : err.start + 1]!r}); save it as UTF-8"
+        ) from None
+    with io.StringIO(text, newline="") as handle:
         reader = csv.DictReader(handle)
-        columns = reader.fieldnames or []
+        columns = [c.strip() for c in reader.fieldnames or []]
+        reader.fieldnames = columns
         for column in (time_column, force_column):
             if column not in columns:
                 raise ValueError(
                     f"reference CSV {str(path)!r} has no column {column!r}; found {columns}"
+                )
+            if columns.count(column) > 1:
+                raise ValueError(
+                    f"reference CSV {str(path)!r} has the column {column!r} "
+                    f"{columns.count(column)} times; name each column once"
                 )
         times: list[float] = []
         forces: list[float] = []

@@ -333,3 +333,19 @@ os.waitpid(pid, 0)
     assert out.returncode == 0, out.stderr
     # Before, each step leaked about 250 bytes: 7.5 MB over these steps.
     assert int(out.stdout) < 1_500_000, f"{int(out.stdout)} bytes over 30,000 steps"
+
+
+def test_csv_references_name_their_encoding_and_header_errors(tmp_path):
+    from exo_env.references import read_profile_csv
+
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes("time,force\n0,5\n1,10\n".encode("utf-8-sig"))
+    assert read_profile_csv(bom) == ([0.0, 1.0], [5.0, 10.0])
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes("time,force,note\n0,5,caf\xe9\n1,10,x\n".encode("latin-1"))
+    with pytest.raises(ValueError, match="not UTF-8"):
+        read_profile_csv(latin)
+    twice = tmp_path / "twice.csv"
+    twice.write_text("time,force,force\n0,5,6\n1,10,11\n")
+    with pytest.raises(ValueError, match="'force' 2 times"):
+        read_profile_csv(twice)
