@@ -54,6 +54,20 @@ def _sb3_step(actions) -> None:
     venv.step(actions)
 
 
+def _concurrent_step() -> None:
+    venv = BowdenForceVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    with venv._batch.exclusive("step"):  # as another thread's call holds it
+        venv.step(np.zeros(3))
+
+
+def _closed_step() -> None:
+    env = BowdenForceEnv()
+    env.reset(seed=0)
+    env.close()
+    env.step(np.zeros(1, np.float32))
+
+
 def _csv(name: str) -> None:
     BowdenForceEnv(reference={"name": "csv", "path": str(DATA / name)})
 
@@ -632,6 +646,73 @@ CASES = [
         _cli(_bench, ["--mu-theta", "low"]),
         SystemExit,
         r"--mu-theta takes numbers, got 'low'",
+    ),
+    # Limits that protect a run.
+    Case(
+        "randomisation-constraint",
+        "randomisation",
+        "randomize={'damping': (0, 0.012)}",
+        lambda: BowdenForceEnv(randomize={"damping": (0.0, 0.012)}),
+        ValueError,
+        r"randomize\[damping\]\.high = 0\.012 is out of range",
+    ),
+    Case(
+        "pretension-above-safety",
+        "configuration",
+        "pretension={'force': 400}",
+        lambda: BowdenForceEnv(pretension={"force": 400.0}),
+        ValueError,
+        r"pretension\.force: 400 N must be below safety_force \(300 N\)",
+    ),
+    Case(
+        "preview-duplicate",
+        "configuration",
+        "preview=[0.0101, 0.01010001]",
+        lambda: BowdenForceEnv(preview=[0.0101, 0.01010001]),
+        ValueError,
+        r"preview: two horizons give the observation entry `force_ref_preview_10\.1ms`",
+    ),
+    Case(
+        "batch-budget",
+        "batch",
+        "10,000,000 environments with a 20 ms delay line at 1 us",
+        lambda: BowdenForceVectorEnv(
+            num_envs=10_000_000, params={"loop_delay": 0.02}, physics_substeps=1000
+        ),
+        ValueError,
+        r"num_envs = 10000000 is out of range: allowed 1 <= num_envs <= \d+",
+    ),
+    Case(
+        "batch-concurrent",
+        "batch",
+        "step() while another thread steps the batch",
+        _concurrent_step,
+        RuntimeError,
+        r"step\(\) called while another thread is inside a call on this batch",
+    ),
+    Case(
+        "env-closed",
+        "reset",
+        "step() after close()",
+        _closed_step,
+        RuntimeError,
+        r"this environment is closed; make a new one",
+    ),
+    Case(
+        "csv-encoding",
+        "reference",
+        "a Latin-1 CSV file",
+        lambda: _csv("latin1.csv"),
+        ValueError,
+        r"latin1\.csv' is not UTF-8 text",
+    ),
+    Case(
+        "csv-duplicate",
+        "reference",
+        "a CSV file with two force columns",
+        lambda: _csv("duplicate_column.csv"),
+        ValueError,
+        r"has the column 'force' 2 times",
     ),
     # Internal failures.
     Case(

@@ -205,8 +205,8 @@ impl OptionValue for u32 {
             // A whole number beyond 64 bits (the bindings pass such integers as floats).
             Value::Float(x) if x.abs() >= 9.2e18 && (x.is_infinite() || x.fract() == 0.0) => {
                 Err(Error::OutOfRange {
-                name: name.into(),
-                value: *x,
+                    name: name.into(),
+                    value: *x,
                     min: 0.0,
                     max: f64::from(u32::MAX),
                 })

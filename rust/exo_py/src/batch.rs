@@ -47,6 +47,14 @@ fn slice2_mut<'a>(
         .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous array")))
 }
 
+impl BatchCore {
+    /// An environment's index, checked against the batch's size.
+    fn index(&self, index: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let last = (self.batch.len() - 1) as f64;
+        crate::convert::whole(index, "index", last).map(|i| i as usize)
+    }
+}
+
 #[pymethods]
 impl BatchCore {
     /// `num_envs` copies of `template`'s configuration.
@@ -77,8 +85,9 @@ impl BatchCore {
         &mut self,
         py: Python<'_>,
         mut obs: PyReadwriteArray2<'_, f32>,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
+        let seed = crate::convert::seed(seed, "seed")?;
         let obs = slice2_mut(&mut obs, "obs")?;
         self.guard.check("batch")?;
         let fault = self.guard.take_fault();
@@ -91,11 +100,13 @@ impl BatchCore {
     #[pyo3(signature = (index, obs_row, seed = None, params = None))]
     fn reset_one(
         &mut self,
-        index: usize,
+        index: &Bound<'_, PyAny>,
         mut obs_row: PyReadwriteArray1<'_, f32>,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
         params: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
+        let index = self.index(index)?;
+        let seed = crate::convert::seed(seed, "seed")?;
         let overrides = match params.filter(|p| !p.is_none()) {
             Some(p) => param_overrides(p, "options['params']")?,
             None => Vec::new(),
@@ -212,14 +223,12 @@ impl BatchCore {
     }
 
     /// Physical parameters of environment `index`'s current episode.
-    fn params<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        if index >= self.batch.len() {
-            return Err(PyValueError::new_err(format!(
-                "index = {index} is out of range: allowed 0 <= index <= {}",
-                self.batch.len() - 1
-            )));
-        }
-        params_dict(py, self.batch.env(index).params())
+    fn params<'py>(
+        &self,
+        py: Python<'py>,
+        index: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, self.batch.env(self.index(index)?).params())
     }
 
     fn __len__(&self) -> usize {

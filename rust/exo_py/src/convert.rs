@@ -139,6 +139,36 @@ pub fn number(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     value(obj, name)?.number(name).map_err(to_py)
 }
 
+/// A whole number in `[0, max]` (any Python or numpy integer; a bool is not one).
+pub fn whole(obj: &Bound<'_, PyAny>, name: &str, max: f64) -> PyResult<u64> {
+    exo_core::error::check_integer(name, number(obj, name)?, 0.0, max).map_err(to_py)
+}
+
+/// A seed: `None` or a whole number in `[0, 2**64)`.
+pub fn seed(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<u64>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(None);
+    };
+    if obj.is_instance_of::<PyInt>() {
+        if let Ok(s) = obj.extract::<u64>() {
+            return Ok(Some(s));
+        }
+    }
+    let v = value(obj, name)?;
+    Err(PyValueError::new_err(match v {
+        Value::Int(_) | Value::Float(_) => {
+            format!(
+                "{name} = {} is out of range: allowed 0 <= {name} < 2**64",
+                obj.str()?
+            )
+        }
+        _ => format!(
+            "{name} must be an integer in [0, 2**64) or None, got {}",
+            type_name(obj)
+        ),
+    }))
+}
+
 /// `(index, value)` pairs from a dict of parameter names to numbers.
 pub fn param_overrides(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<(usize, f64)>> {
     params::overrides(name, &value(obj, name)?).map_err(to_py)

@@ -93,9 +93,10 @@ impl CoreEnv {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seed: Option<u64>,
+        seed: Option<&Bound<'py, PyAny>>,
         params: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let seed = convert::seed(seed, "seed")?;
         let overrides = match params.filter(|p| !p.is_none()) {
             Some(p) => convert::param_overrides(p, "options['params']")?,
             None => Vec::new(),
@@ -148,14 +149,15 @@ impl CoreEnv {
 
     /// Runs one whole episode (reset with `seed`) under a controller preset (settings override
     /// its defaults) and returns its trace as arrays.
-    #[pyo3(signature = (controller, seed = 0, **settings))]
+    #[pyo3(signature = (controller, seed = None, **settings))]
     fn rollout<'py>(
         &self,
         py: Python<'py>,
         controller: &str,
-        seed: u64,
+        seed: Option<&Bound<'py, PyAny>>,
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let seed = convert::seed(seed, "seed")?.unwrap_or(0);
         let config = self.env.config().clone();
         let dt = config.step_seconds();
         let mut ctrl = preset::build(controller, dt, &settings_list(settings)?).map_err(to_py)?;
