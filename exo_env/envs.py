@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from array import array
 from collections import deque
@@ -11,6 +12,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from exo_env import _core
 from exo_env.options import reset_params
@@ -171,6 +173,19 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
         """Releases the simulator; any later call on this environment raises ``RuntimeError``."""
         self._core = _Closed()
         super().close()
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """The registration spec (``gym.make`` sets it), with ``max_episode_steps`` this
+        configuration's episode length in agent steps (the environment truncates by itself, so
+        no ``TimeLimit`` is applied)."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_steps)
+        self.__dict__["_spec"] = value
 
     @classmethod
     def default_keywords(cls) -> dict[str, Any]:

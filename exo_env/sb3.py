@@ -5,8 +5,10 @@
 
 SB3's same-step reset semantics: when environment ``i`` ends, ``step_wait`` returns the first
 observation of its next episode and puts the last one in ``infos[i]["terminal_observation"]``,
-with ``infos[i]["TimeLimit.truncated"]`` set when it was cut by the time limit. Works under
-``VecMonitor`` and ``VecNormalize``. Seed scheme: environment ``i`` gets ``seed + i``.
+with ``infos[i]["TimeLimit.truncated"]`` set when it was cut by the time limit. Every
+``infos[i]`` carries the step's ``INFO_KEYS`` (time, true force, reading, reference,
+motor-side tension, speed, command; for an environment that ended, those of its last step).
+Works under ``VecMonitor`` and ``VecNormalize``. Seed scheme: environment ``i`` gets ``seed + i``.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from exo_env.envs import check_seed
 from exo_env.options import reset_params
-from exo_env.vector import ENV_CLASSES, RustBatch
+from exo_env.vector import ENV_CLASSES, INFO_KEYS, RustBatch
 
 #: Attributes that are the same for every environment of the batch.
 SHARED_ATTRIBUTES = (
@@ -48,6 +50,9 @@ class RustVecEnv(VecEnv):
         env_id: a registered exo-env id with a batched implementation.
         num_envs: number of environments.
         seed: seed of the first reset (environment ``i`` gets ``seed + i``); ``None`` draws one.
+        info_keys: the per-step quantities each ``infos[i]`` carries (by default every one of
+            ``exo_env.vector.INFO_KEYS``; ``()`` for none, which makes a step of a large batch
+            about three times faster).
         **env_kwargs: keywords of the environment (see ``exo_env.BowdenForceEnv``).
     """
 
@@ -56,8 +61,14 @@ class RustVecEnv(VecEnv):
         env_id: str = "exo_env/BowdenForce-v0",
         num_envs: int = 1,
         seed: int | None = None,
+        info_keys: Sequence[str] = INFO_KEYS,
         **env_kwargs: Any,
     ) -> None:
+        unknown = [k for k in info_keys if k not in INFO_KEYS]
+        if isinstance(info_keys, str) or unknown:
+            raise ValueError(f"info_keys must name some of {list(INFO_KEYS)}, got {info_keys!r}")
+        self._info_rows = [INFO_KEYS.index(k) for k in info_keys]
+        self._info_keys = tuple(info_keys)
         if env_id not in ENV_CLASSES:
             raise ValueError(
                 f"unknown environment id {env_id!r}; batched ids: {sorted(ENV_CLASSES)}"
@@ -103,14 +114,25 @@ class RustVecEnv(VecEnv):
         b = self._batch
         b.step(self._actions)
         self._actions = None
-        # Fresh dicts each step: a caller (a wrapper, a callback) may keep or fill them.
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        # Fresh dicts each step (a caller, a wrapper or a callback may keep or fill them) with
+        # the step's INFO_KEYS; an environment that ended reports its episode's last step.
         dones = b.terminated | b.truncated
-        for k in np.flatnonzero(dones).tolist():
-            infos[k] = {
-                "terminal_observation": b.final_obs[k].copy(),
-                "TimeLimit.truncated": bool(b.truncated[k] and not b.terminated[k]),
-            }
+        ended = np.flatnonzero(dones).tolist()
+        if self._info_keys:
+            table = np.empty((len(INFO_KEYS), self.num_envs))
+            b.core.infos(table)
+            if ended:
+                final = np.empty_like(table)
+                b.core.infos(final, final=True)
+                table[:, ended] = final[:, ended]
+            rows = table[self._info_rows].T.tolist()
+            keys = self._info_keys
+            infos: list[dict[str, Any]] = [dict(zip(keys, row, strict=True)) for row in rows]
+        else:
+            infos = [{} for _ in range(self.num_envs)]
+        for k in ended:
+            infos[k]["terminal_observation"] = b.final_obs[k].copy()
+            infos[k]["TimeLimit.truncated"] = bool(b.truncated[k] and not b.terminated[k])
         return b.obs.copy(), b.rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

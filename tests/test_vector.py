@@ -213,3 +213,36 @@ def test_results_are_identical_across_processes_and_batch_sizes():
         np.testing.assert_array_equal(o_small, o_large[:3])
         np.testing.assert_array_equal(r_small, r_large[:3])
         np.testing.assert_array_equal(d_small, d_large[:3])
+
+
+def test_rustvecenv_infos_carry_the_documented_keys_like_the_gymnasium_vector_env():
+    from exo_env.sb3 import RustVecEnv
+    from exo_env.vector import INFO_KEYS, BowdenForceVectorEnv
+
+    venv = RustVecEnv(num_envs=2, seed=0, episode_seconds=0.005)
+    gvec = BowdenForceVectorEnv(num_envs=2, episode_seconds=0.005)
+    venv.reset()
+    gvec.reset(seed=0)
+    for _ in range(5):
+        venv.step_async(np.zeros((2, 1)))
+        _, _, dones, infos = venv.step_wait()
+        _, _, term, trunc, ginfo = gvec.step(np.zeros(2))
+        for key in INFO_KEYS:
+            # The last step of an episode that ended; the Gymnasium env keeps it in final_info.
+            want = ginfo["final_info"][key] if dones.any() else ginfo[key]
+            assert [i[key] for i in infos] == list(want)
+    assert dones.all() and "terminal_observation" in infos[0]
+    quiet = RustVecEnv(num_envs=2, seed=0, info_keys=())
+    quiet.reset()
+    quiet.step_async(np.zeros((2, 1)))
+    assert quiet.step_wait()[3] == [{}, {}]
+    with pytest.raises(ValueError, match="info_keys"):
+        RustVecEnv(num_envs=2, info_keys=("torque",))
+
+
+def test_registered_specs_give_the_episode_length():
+    import gymnasium as gym
+
+    assert gym.make("exo_env/BowdenForce-v0").spec.max_episode_steps == 3450
+    env = gym.make("exo_env/BowdenForceResidual-v0", episode_seconds=2.0, action_repeat=4)
+    assert env.spec.max_episode_steps == env.unwrapped.max_steps == 500
