@@ -26,7 +26,7 @@ from exo_bench import report
 from exo_bench.grid import Grid
 from exo_bench.harness import BenchError, Condition, Policy
 from exo_bench.metrics import nan_to_none
-from exo_bench.policies import REFERENCE_POLICY, load_policy
+from exo_bench.policies import REFERENCE_POLICY, as_policy, load_policy
 from exo_env import training_ranges
 from exo_env.seeds import GRID_SEED, TEST_SEED
 
@@ -109,7 +109,7 @@ def trace_indices(conditions: Sequence[Condition]) -> list[int]:
 
 
 def run_benchmark(
-    specs: Sequence[str],
+    specs: Sequence[Any],
     grid: Grid,
     out: Path,
     progress: bool = True,
@@ -124,12 +124,22 @@ def run_benchmark(
     default) over Ray workers (a cluster at ``address``, or an embedded local Ray); the CSV is
     the same as the local backend's with the same ``chunk``.
 
+    ``specs`` are policy specs (``baseline:dob_ffpd``, ``python:my_ctl.py:MyPolicy``, ...) or
+    policies themselves: a :class:`~exo_bench.harness.Policy`, an object or class with SB3's
+    ``predict``, or a function of the observation batch (see
+    :func:`exo_bench.policies.as_policy`), which run on the local backend.
+
     Returns the metadata (with ``summary``, the per-policy aggregates).
     """
     started = time.perf_counter()
-    policies = [load_policy(s) for s in specs]
+    policies = [as_policy(s) for s in specs]
+    if backend == "ray" and not all(isinstance(s, str) for s in specs):
+        raise BenchError(
+            "the ray backend loads each policy from its spec in the workers: give specs "
+            "(python:FILE_OR_MODULE:ATTR for your own) instead of policy objects"
+        )
     bases = residual_bases(policies)
-    specs = list(specs)
+    specs = [s if isinstance(s, str) else p.spec for s, p in zip(specs, policies, strict=True)]
     for spec in dict.fromkeys(bases.values()):
         if spec not in [p.spec for p in policies]:
             policies.append(load_policy(spec))

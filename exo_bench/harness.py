@@ -161,6 +161,79 @@ class Policy:
         )
 
 
+#: The environment a user's policy acts in unless it names one (its ``env_id`` attribute).
+DEFAULT_ENV_ID = "exo_env/BowdenForce-v0"
+
+
+def user_policy(obj: Any, label: str, spec: str | None = None) -> Policy:
+    """A user's policy: an object with SB3's ``predict``, a class of such objects (built with
+    no arguments, or with the environment it acts in if its constructor needs one), or a plain
+    function of the observation batch that returns the actions.
+
+    The object (or class, or function) may say where it acts with the attributes ``env_id``
+    (default ``exo_env/BowdenForce-v0``) and ``env_kwargs`` (keywords of that environment,
+    default none), and what it is with ``kind`` (default ``"user"``).
+    """
+    import inspect
+
+    spec = spec or f"python:{label}"
+    env_id = getattr(obj, "env_id", DEFAULT_ENV_ID)
+    env_kwargs = dict(getattr(obj, "env_kwargs", None) or {})
+    kind = str(getattr(obj, "kind", "user"))
+    if not isinstance(env_id, str) or env_id not in _ENV_IDS:
+        raise BenchError(f"{spec}: env_id must be one of {', '.join(_ENV_IDS)}, got {env_id!r}")
+    if inspect.isclass(obj):
+        if not callable(getattr(obj, "predict", None)):
+            raise BenchError(f"{spec}: the class {obj.__name__} has no predict method")
+        required = [
+            p
+            for p in inspect.signature(obj).parameters.values()
+            if p.default is p.empty and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        ]
+        if not required:
+            predictor = obj()
+        elif len(required) == 1:
+            import gymnasium as gym
+
+            predictor = obj(gym.make(env_id, **env_kwargs).unwrapped)
+        else:
+            names = ", ".join(p.name for p in required)
+            raise BenchError(
+                f"{spec}: {obj.__name__}() needs {names}; a policy class is built with no "
+                "arguments or with the environment only"
+            )
+    elif callable(getattr(obj, "predict", None)):
+        predictor = obj
+    elif callable(obj):
+        predictor = _Function(obj)
+    else:
+        raise BenchError(
+            f"{spec}: {type(obj).__name__} is neither a policy (an object or class with "
+            "predict) nor a function of the observations"
+        )
+    return Policy(
+        label=label,
+        spec=spec,
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        predictor=predictor,
+        kind=kind,
+    )
+
+
+_ENV_IDS = ("exo_env/BowdenForce-v0", "exo_env/BowdenForceResidual-v0")
+
+
+class _Function:
+    """A function of the observation batch as a predictor."""
+
+    def __init__(self, f: Callable[[np.ndarray], Any]) -> None:
+        self.f = f
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.asarray(self.f(observation), dtype=np.float32), state
+
+
 def baseline_policy(name: str, env_id: str = "exo_env/BowdenForce-v0") -> Policy:
     """The classical preset ``name`` (:data:`baselines.PRESETS`), built for the layout of the
     environment it is run in; :class:`BenchError` for an unknown preset."""

@@ -293,3 +293,89 @@ def test_a_residual_agents_base_joins_the_run_and_its_cells_are_reported(tmp_pat
     assert meta["residual_bases"] == {"residual_ppo": "DOB+FFPD"}
     assert {p["label"] for p in meta["policies"]} == {"residual_ppo", "DOB+FFPD"}
     assert "## Residual agents against their own base" in (tmp_path / "report.md").read_text()
+
+
+USER_POLICIES = '''
+import numpy as np
+
+class Hold:
+    """Holds the motor still."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), 1), np.float32), state
+
+class Proportional:
+    """Reads the environment's layout when it is built."""
+
+    def __init__(self, env):
+        self.f = env.observation_names.index("force_measured")
+        self.r = env.observation_names.index("force_ref")
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.clip(2.0 * (obs[:, self.r] - obs[:, self.f]), -1, 1)[:, None], state
+
+def proportional(obs):
+    return np.clip(2.0 * (obs[:, 1:2] - obs[:, 0:1]), -1, 1)
+
+class Residual:
+    env_id = "exo_env/BowdenForceResidual-v0"
+    env_kwargs = {"base": "pd"}
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), 1), np.float32), state
+'''
+
+
+def test_user_policies_enter_the_benchmark_by_spec_and_by_object(tmp_path, monkeypatch):
+    (tmp_path / "my_ctl.py").write_text(USER_POLICIES)
+    monkeypatch.chdir(tmp_path)
+    grid = Grid(mu_theta=[0.5], spring_stiffness=[1e4], references=["knee"], seeds=1, heldout=0)
+    specs = [f"python:{tmp_path / 'my_ctl.py'}:{n}" for n in ("Hold", "Proportional")]
+    meta = run_benchmark(
+        [*specs, "mine=python:my_ctl.py:proportional", "python:my_ctl.py:Residual", "baseline:pd"],
+        grid,
+        tmp_path / "by_spec",
+        progress=False,
+        figures=False,
+    )
+    labels = [p["label"] for p in meta["policies"]]
+    assert labels[:4] == ["Hold", "Proportional", "mine", "Residual"]
+    rmse = {e["policy"]: e["grid_id_rmse"] for e in meta["summary"]}
+    # The class built with the environment and the function compute the same law.
+    assert rmse["Proportional"][0] == pytest.approx(rmse["mine"][0])
+    # A zero residual on PD is PD.
+    assert rmse["Residual"][0] == rmse["PD"][0]
+    import sys
+
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import my_ctl  # type: ignore[import-not-found]
+    finally:
+        sys.path.remove(str(tmp_path))
+    by_object = run_benchmark(
+        [my_ctl.Hold(), my_ctl.proportional, "baseline:pd"],
+        grid,
+        tmp_path / "by_object",
+        progress=False,
+        figures=False,
+    )
+    again = {e["policy"]: e["grid_id_rmse"] for e in by_object["summary"]}
+    assert again["proportional"] == rmse["mine"] and again["Hold"] == rmse["Hold"]
+    assert (tmp_path / "by_object" / "report.md").exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "match"),
+    [
+        ("python:nofile.py:X", "no file 'nofile.py'"),
+        ("python:my_ctl.py", "needs FILE_OR_MODULE:ATTR"),
+        ("python:my_ctl.py:Hld", r"has no attribute 'Hld' \(did you mean 'Hold'\?\)"),
+        ("python:no_such_module_xyz:X", "importing 'no_such_module_xyz' failed"),
+        ("python:my_ctl.py:np", "neither a policy"),
+    ],
+)
+def test_bad_user_policy_specs_are_clear_errors(tmp_path, monkeypatch, spec, match):
+    (tmp_path / "my_ctl.py").write_text(USER_POLICIES)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(BenchError, match=match):
+        load_policy(spec)
