@@ -13,6 +13,7 @@ conditions of a policy stepped as one batch in Rust. Writes ``results/<name>/``:
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import subprocess
@@ -132,6 +133,7 @@ def run_benchmark(
     Returns the metadata (with ``summary``, the per-policy aggregates).
     """
     started = time.perf_counter()
+    specs_given = list(specs)
     policies = [as_policy(s) for s in specs]
     if backend == "ray" and not all(isinstance(s, str) for s in specs):
         raise BenchError(
@@ -209,6 +211,7 @@ def run_benchmark(
         "residual_bases": base_labels,
         "best_deployable_policy": res.best_label,
         "grid": grid.as_dict(),
+        "request": {"policies": [str(s) for s in specs_given], "grid": grid.as_dict()},
         "seeds": {
             "grid": f"noise seeds {GRID_SEED} + j, j < {grid.seeds}",
             "heldout": f"episodes seeded {TEST_SEED} + i, i < {grid.heldout}",
@@ -395,8 +398,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--references", nargs="+", metavar="NAME")
     p.add_argument("--seeds", type=int, help="noise seeds per grid condition")
     p.add_argument("--heldout", type=int, help="held-out randomised episodes (0: none)")
-    p.add_argument("--name", default="default", help="run name: results/<name>/")
-    p.add_argument("--out", type=Path, help="output folder (overrides --name)")
+    p.add_argument(
+        "--name",
+        default="default",
+        help="run name: results/<name>/ (a run of other policies or another grid there is kept "
+        "unless --overwrite)",
+    )
+    p.add_argument("--out", type=Path, help="output folder (overrides --name; replaced if there)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a run of other policies or another grid in results/<name>/",
+    )
     p.add_argument(
         "--backend",
         choices=("local", "ray"),
@@ -411,6 +424,30 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     return p
+
+
+def keep_other_run(out: Path, specs: Sequence[str], grid: Grid) -> None:
+    """Refuses to replace a run in ``out`` that had other policies or another grid."""
+    try:
+        recorded = json.loads((out / "metadata.json").read_text()).get("request")
+    except (OSError, ValueError):
+        return
+    if recorded is None or recorded == {"policies": list(specs), "grid": grid.as_dict()}:
+        return
+    raise BenchError(
+        f"{out} holds a run of other policies or another grid; name this one with "
+        f"--name NAME (results/NAME/) or --out DIR, or replace that run with --overwrite"
+    )
+
+
+def _one_torch_thread() -> None:
+    """Learned policies' forward passes on one thread (the batch is small per call); without
+    torch installed there are none to run."""
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -431,12 +468,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     }
     try:
         grid = Grid.from_yaml(args.grid, **overrides) if args.grid else Grid.from_dict(overrides)
-        import torch
-
-        torch.set_num_threads(1)
+        _one_torch_thread()
         out = args.out or Path("results") / args.name
+        specs = args.policy or DEFAULT_POLICIES
+        if args.out is None and not args.overwrite:
+            keep_other_run(out, specs, grid)
         meta = run_benchmark(
-            args.policy or DEFAULT_POLICIES,
+            specs,
             grid,
             out,
             progress=not args.no_progress,

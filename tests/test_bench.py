@@ -379,3 +379,18 @@ def test_bad_user_policy_specs_are_clear_errors(tmp_path, monkeypatch, spec, mat
     monkeypatch.chdir(tmp_path)
     with pytest.raises(BenchError, match=match):
         load_policy(spec)
+
+
+def test_a_run_of_other_policies_in_the_named_folder_is_kept(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    tiny = ["--mu-theta", "0.5", "--stiffness", "1e4", "--references", "knee", "--seeds", "1"]
+    tiny += ["--heldout", "0", "--no-figures", "--no-progress"]
+    main(["--policy", "baseline:pd", *tiny])
+    main(["--policy", "baseline:pd", *tiny])  # the same run again: replaced
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--policy", "baseline:p", *tiny])
+    assert exit_info.value.code == 2
+    assert "results/default holds a run of other policies" in capsys.readouterr().err
+    main(["--policy", "baseline:p", *tiny, "--overwrite"])
+    meta = json.loads((tmp_path / "results" / "default" / "metadata.json").read_text())
+    assert meta["request"]["policies"] == ["baseline:p"]
