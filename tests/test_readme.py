@@ -1,4 +1,5 @@
-"""The README's Python blocks run, in order and in one namespace, as a reader runs them."""
+"""The README's code runs: its Python blocks in order and in one namespace, as a reader runs
+them, and its shell commands in their cheapest form."""
 
 from __future__ import annotations
 
@@ -23,3 +24,55 @@ def test_the_readme_python_blocks_run_in_order():
             exec(compile(block, f"README.md python block {i + 1}", "exec"), scope)  # noqa: S102
         except Exception as err:  # the failing block, named
             raise AssertionError(f"README.md python block {i + 1} fails: {err!r}") from err
+
+
+def shell_lines(text: str) -> list[str]:
+    """Every command of the README's ``sh`` blocks (comments dropped)."""
+    lines = []
+    for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S):
+        for line in block.splitlines():
+            command = line.split("#", 1)[0].strip()
+            if command:
+                lines.append(command)
+    return lines
+
+
+class Parsed(Exception):
+    """Raised once a command line has parsed: the cheapest run of a command."""
+
+
+def test_the_readme_shell_commands_parse(monkeypatch):
+    """Each ``make`` target exists (a dry run), and each CLI command's arguments parse with the
+    program's own parser, which then stops before doing the work."""
+    import argparse
+    import importlib
+    import shlex
+    import subprocess
+    from importlib.metadata import entry_points
+
+    scripts = {e.name: e.value for e in entry_points(group="console_scripts")}
+    original = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        raise Parsed(original(self, args, namespace))
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    commands = shell_lines(README.read_text())
+    assert len(commands) >= 8
+    for command in commands:
+        words = shlex.split(command)
+        program = words[0].removeprefix(".venv/bin/")
+        if program == "make":
+            dry = subprocess.run(["make", "-n", *words[1:]], cwd=README.parent, capture_output=True)
+            assert dry.returncode == 0, f"README: {command!r}: {dry.stderr.decode()}"
+            continue
+        assert program in scripts, f"README: {command!r} runs an unknown program {program!r}"
+        module, _, function = scripts[program].partition(":")
+        main = getattr(importlib.import_module(module), function)
+        try:
+            main(words[1:])
+        except Parsed:
+            continue
+        except SystemExit as err:
+            raise AssertionError(f"README: {command!r} does not parse (exit {err.code})") from err
+        raise AssertionError(f"README: {command!r} never parsed its arguments")
