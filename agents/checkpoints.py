@@ -33,6 +33,8 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents import episodes
+
 PREFIX = "rl_model"
 #: The infix of temporary files (``.NAME.<random>.partial.EXT``).
 PARTIAL = ".partial"
@@ -96,7 +98,8 @@ def checkpoint_paths(folder: Path, steps: int) -> dict[str, Path]:
 
 
 def save_checkpoint(model: Any, folder: Path) -> Path:
-    """Saves model, replay buffer (off-policy) and normaliser (if any); returns the model path.
+    """Saves model, replay buffer (off-policy) and normaliser (if any), with the episode
+    counts of the training environments (:mod:`agents.episodes`); returns the model path.
 
     Every file is staged under a temporary name first; then the model file of an earlier save
     at this step count goes, the side files are renamed into place and the model file last.
@@ -108,6 +111,7 @@ def save_checkpoint(model: Any, folder: Path) -> Path:
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
         writes["vecnormalize"] = lambda p: normalizer.save(str(p))
+    episodes.record(model)
     writes["model"] = model.save
     staged: dict[str, Path] = {}
     try:

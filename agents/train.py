@@ -17,7 +17,9 @@ a temporary file and renamed, so a checkpoint is complete or absent), tensorboar
 progress bar, and the resolved config next to the model; ``--resume`` continues a checkpoint
 with its step count, replay buffer, normaliser, evaluation log and saved config
 (``--timesteps`` sets a new total; ``--eval-freq``, ``--eval-episodes`` and
-``--checkpoint-freq`` replace the run's own). SIGINT or SIGTERM stops training at the next
+``--checkpoint-freq`` replace the run's own), and each training environment goes on with the
+episodes after those it had started (:mod:`agents.episodes`: a resumed run never repeats its
+first episodes). SIGINT or SIGTERM stops training at the next
 step, saves a checkpoint, prints the ``--resume`` command and exits with status 128 + the
 signal number; a further SIGINT or SIGTERM while the checkpoint is being written is held (with
 a message) until it is complete.
@@ -52,11 +54,14 @@ EVAL_SEED = VALIDATION_SEED
 
 
 def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]):
+    """``n_envs`` environments, environment ``i`` seeded once from ``seed + i``
+    (:class:`agents.episodes.EpisodeSequence`), under ``VecMonitor``."""
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from agents.episodes import EpisodeSequence
     from exo_env.sb3 import RustVecEnv
 
-    return VecMonitor(RustVecEnv(env_id, num_envs=n_envs, seed=seed, **env_kwargs))
+    return VecMonitor(EpisodeSequence(RustVecEnv(env_id, num_envs=n_envs, **env_kwargs), seed))
 
 
 def zero_init_actor(model) -> None:
@@ -183,6 +188,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from agents import episodes
     from agents.checkpoints import (
         AtomicCheckpoint,
         StopOnSignal,
@@ -220,6 +226,7 @@ def train(
     if resume is not None:
         model = load_checkpoint(algorithm_class(config.algo), resume, env, norm_obs or norm_reward)
         env = model.get_env()
+        episodes.continue_run(model, env.get_attr("max_steps", [0])[0])
         print(f"resuming {resume} at {model.num_timesteps} steps")
     else:
         model = build_model(

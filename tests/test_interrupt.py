@@ -214,3 +214,80 @@ def test_a_save_cut_short_never_pairs_a_model_with_another_saves_buffer(
     else:
         assert paths["model"].name not in after  # no model beside the new buffer
         assert after[paths["replay_buffer"].name] != before[paths["replay_buffer"].name]
+
+
+def _episodes_stepped(monkeypatch) -> list[list[list[dict]]]:
+    """Records, for every training run started after this call, the episodes each training
+    environment is stepped through (each episode by its parameters), as the environments
+    themselves report them."""
+    from exo_env.sb3 import RustVecEnv
+
+    runs: list[list[list[dict]]] = []
+    made = train.make_env
+    training: list[RustVecEnv] = []
+
+    def make_env(env_id, n_envs, seed, env_kwargs):
+        env = made(env_id, n_envs, seed, env_kwargs)
+        if seed < train.EVAL_SEED:  # the training environments, not the validation ones
+            training.append(env.unwrapped)
+            runs.append([[] for _ in range(n_envs)])
+        return env
+
+    step_wait = RustVecEnv.step_wait
+
+    def spy(self):
+        if training and self is training[-1]:
+            for i, params in enumerate(self.get_attr("params")):
+                seen = runs[-1][i]
+                if not seen or seen[-1] != params:
+                    seen.append(params)
+        return step_wait(self)
+
+    monkeypatch.setattr(train, "make_env", make_env)
+    monkeypatch.setattr(RustVecEnv, "step_wait", spy)
+    return runs
+
+
+def _short_episode_run(out: Path, seed: int = 1) -> list[str]:
+    args = ["--algo", "ppo", "--env", ENV, "--seed", str(seed), "--timesteps", "1024"]
+    args += ["--n-envs", "2", "--set", "n_steps=128", "--set", "batch_size=64"]
+    args += ["--set", "env_kwargs.episode_seconds=0.1", "--checkpoint-freq", "512"]
+    args += ["--eval-freq", "100000", "--eval-episodes", "1", "--no-progress"]
+    return [*args, "--out", str(out)]
+
+
+def test_training_environments_start_from_the_runs_seed_block(tmp_path, monkeypatch):
+    from exo_env.sb3 import RustVecEnv
+    from exo_env.seeds import TRAIN_SEED_STRIDE
+
+    runs = _episodes_stepped(monkeypatch)
+    train.main(_short_episode_run(tmp_path / "run", seed=3))
+    config = yaml.safe_load((tmp_path / "run" / "config.yml").read_text())
+    reference = RustVecEnv(
+        ENV, num_envs=2, seed=3 * TRAIN_SEED_STRIDE, **config["hyperparams"]["env_kwargs"]
+    )
+    reference.reset()
+    assert [episodes[0] for episodes in runs[0]] == reference.get_attr("params")
+
+
+def test_resume_continues_the_episodes_instead_of_repeating_them(tmp_path, monkeypatch):
+    """Resumed from its checkpoint at 512 steps, a run is stepped through the episodes its
+    environments would have started next, not again through its first ones."""
+    runs = _episodes_stepped(monkeypatch)
+    out = tmp_path / "run"
+    train.main(_short_episode_run(out))
+    checkpoint = out / "checkpoints" / "rl_model_512_steps.zip"
+    assert checkpoint.is_file()
+    # The episodes each environment had started by the checkpoint (256 steps each, 100-step
+    # episodes unless one ended early): counted from a rerun of the first 512 steps.
+    train.main([*_short_episode_run(tmp_path / "first"), "--timesteps", "512"])
+    started = [len(episodes) for episodes in runs[1]]
+    assert min(started) >= 3
+    train.main(["--resume", str(checkpoint), "--no-progress"])
+    first, resumed = runs[0], runs[2]
+    for i in range(2):
+        assert runs[1][i] == first[i][: started[i]]  # the same run, stopped at 512 steps
+        assert resumed[i][0] not in first[i][: started[i]], f"env {i} repeats an episode"
+        # the next episode of the environment's sequence, and the ones after it
+        n = min(len(resumed[i]), len(first[i]) - started[i])
+        assert n >= 1 and resumed[i][:n] == first[i][started[i] : started[i] + n]
