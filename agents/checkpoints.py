@@ -40,7 +40,7 @@ PREFIX = "rl_model"
 PARTIAL = ".partial"
 
 
-def _stage(path: Path, write: Callable[[Path], None]) -> Path:
+def _stage(path: Path, write: Callable[[Path], object]) -> Path:
     """``write(tmp)`` for a new temporary file beside ``path``, flushed to disk; returns it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(
@@ -67,7 +67,7 @@ def _sync_folder(folder: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
     """Calls ``write(tmp)`` for a temporary file beside ``path``, then renames it to ``path``."""
     tmp = _stage(path, write)
     try:
@@ -105,7 +105,7 @@ def save_checkpoint(model: Any, folder: Path) -> Path:
     at this step count goes, the side files are renamed into place and the model file last.
     """
     paths = checkpoint_paths(folder, int(model.num_timesteps))
-    writes: dict[str, Callable[[Path], None]] = {}
+    writes: dict[str, Callable[[Path], object]] = {}
     if getattr(model, "replay_buffer", None) is not None:
         writes["replay_buffer"] = model.save_replay_buffer
     normalizer = model.get_vec_normalize_env()

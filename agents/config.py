@@ -74,6 +74,29 @@ class ConfigError(ValueError):
     """A training configuration that cannot be used (the message says what and why)."""
 
 
+#: The allowed ranges (inclusive; ``None``: no upper bound) of a config's integer settings, by
+#: ``config.yml`` key (``hyperparams.KEY`` for a hyperparameter). Training also keeps the seed
+#: below :data:`SEED_LIMIT` and ``n_envs`` at most ``TRAIN_SEED_STRIDE`` (a run's environments
+#: are seeded within its block of seeds); a model trained otherwise can still be evaluated.
+LIMITS: dict[str, tuple[int, int | None]] = {
+    "seed": (0, None),
+    "hyperparams.n_envs": (1, None),
+    "hyperparams.n_timesteps": (1, None),
+    "eval_freq": (1, None),
+    "eval_episodes": (1, None),
+    "checkpoint_freq": (1, None),
+}
+
+
+def out_of_range(name: str, value: Any, low: int, high: int | None) -> str | None:
+    """Why ``value`` is not an integer in ``[low, high]`` (``None``: it is), naming ``name``."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if low <= value and (high is None or value <= high):
+            return None
+    allowed = f"in [{low}, {high}]" if high is not None else f"of at least {low}"
+    return f"{name} must be an integer {allowed}, got {value!r}"
+
+
 def load_hyperparams(
     algo: str, env_id: str, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()
 ) -> dict[str, Any]:
@@ -155,8 +178,38 @@ class TrainConfig:
     interrupted: dict[str, str] | None = None
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGORITHMS:
+        self.validate()
+
+    def validate(self) -> None:
+        """:class:`ConfigError` naming the first field whose value cannot be used, with what
+        is allowed."""
+        if not isinstance(self.algo, str) or self.algo not in ALGORITHMS:
             raise ConfigError(f"unknown algo {self.algo!r}; allowed: {', '.join(ALGORITHMS)}")
+        if not isinstance(self.env_id, str) or not self.env_id:
+            raise ConfigError(f"env_id must be an environment id, got {self.env_id!r}")
+        if not isinstance(self.hyperparams, dict):
+            raise ConfigError(f"hyperparams must be a mapping, got {self.hyperparams!r}")
+        for key, (low, high) in LIMITS.items():
+            if key.startswith("hyperparams."):
+                name = key.removeprefix("hyperparams.")
+                if name not in self.hyperparams:
+                    continue
+                value = self.hyperparams[name]
+            else:
+                value = getattr(self, key)
+            problem = out_of_range(key, value, low, high)
+            if problem:
+                raise ConfigError(problem)
+        env_kwargs = self.hyperparams.get("env_kwargs")
+        if env_kwargs is not None and not isinstance(env_kwargs, dict):
+            raise ConfigError(f"hyperparams.env_kwargs must be a mapping, got {env_kwargs!r}")
+        normalize_flags(self.hyperparams.get("normalize"))
+        for name, kind in (("command", str), ("versions", dict), ("resumed_with", list)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(
+                    f"{name} must be a {'string' if kind is str else kind.__name__}, "
+                    f"got {getattr(self, name)!r}"
+                )
 
     @classmethod
     def resolve(
@@ -236,7 +289,11 @@ class TrainConfig:
         if missing:
             raise ConfigError(f"{source} is not a training config: missing key(s) {missing}")
         values = {k: v for k, v in data.items() if k in allowed}
-        values["hyperparams"] = dict(values.get("hyperparams") or {})
+        hyperparams = values.get("hyperparams")
+        if hyperparams is None:
+            values["hyperparams"] = {}
+        elif isinstance(hyperparams, dict):
+            values["hyperparams"] = dict(hyperparams)
         try:
             return cls(**values)
         except ConfigError as err:

@@ -41,6 +41,42 @@ def algorithm_class(algo: str) -> Any:
     return getattr(stable_baselines3, ALGORITHMS[algo])
 
 
+def saved_algorithm(path: Path) -> str | None:
+    """The algorithm (a key of :data:`agents.config.ALGORITHMS`) whose policy class the SB3
+    file ``path`` was saved with; ``None`` where the file does not tell (not an SB3 file, or
+    another algorithm's)."""
+    import json
+    import zipfile
+
+    from stable_baselines3.common.save_util import json_to_data
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        policy = json_to_data(json.dumps({"policy_class": data["policy_class"]}))["policy_class"]
+    except Exception:  # a truncated or foreign file: loading it says why
+        return None
+    if not isinstance(policy, type):
+        return None
+    for algo in ALGORITHMS:
+        aliases = algorithm_class(algo).policy_aliases.values()
+        if any(issubclass(policy, alias) for alias in aliases):
+            return algo
+    return None
+
+
+def check_algorithm(path: Path, algo: str, config: str, what: str = "model") -> None:
+    """:class:`ModelError` if the SB3 file ``path`` (a ``what``) holds a model of an algorithm
+    other than ``algo``, what ``config`` (the config file that goes with it) says."""
+    saved = saved_algorithm(path)
+    if saved is not None and saved != algo:
+        raise ModelError(
+            f"{what} {str(path)!r} was saved by {ALGORITHMS[saved]}, but {config} says algo: "
+            f"{algo}: the {what}'s algorithm ({ALGORITHMS[saved]}) differs from the config's "
+            f"({ALGORITHMS[algo]})"
+        )
+
+
 @dataclass
 class Model:
     """A model loaded from disk, ready to act.
@@ -208,6 +244,7 @@ def load_model(path: Path, source: str | None = None) -> Model:
         norm_obs, _ = config.normalize
     except ConfigError as err:
         raise ModelError(str(err)) from None
+    check_algorithm(path, config.algo, repr(str(config_path)))
     try:
         model = algorithm_class(config.algo).load(path, device="cpu")
     except Exception as err:  # a corrupt or foreign zip

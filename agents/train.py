@@ -43,8 +43,23 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ALGORITHMS, SEED_LIMIT, ConfigError, TrainConfig, load_yaml
-from agents.models import CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, algorithm_class
+from agents.config import (
+    ALGORITHMS,
+    LIMITS,
+    SEED_LIMIT,
+    ConfigError,
+    TrainConfig,
+    load_yaml,
+    out_of_range,
+)
+from agents.models import (
+    CONFIG_FILE,
+    MODEL_FILE,
+    NORMALIZER_FILE,
+    ModelError,
+    algorithm_class,
+    check_algorithm,
+)
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
 #: First seed of the validation conditions of the evaluation callback (model selection); the
@@ -202,6 +217,18 @@ def train(
             f"error: seed must be in [0, {SEED_LIMIT}), got {config.seed}: larger seeds would "
             "train on the validation and test episodes"
         )
+    config.validate()
+    missing = [k for k in ("n_envs", "n_timesteps") if k not in config.hyperparams]
+    if missing:
+        raise ConfigError(f"hyperparams lack {', '.join(missing)}: a run needs both")
+    if config.n_envs > TRAIN_SEED_STRIDE:
+        raise SystemExit(
+            f"error: n_envs must be an integer in [1, {TRAIN_SEED_STRIDE}], got {config.n_envs}: "
+            "a run's environments are seeded within its block of seeds"
+        )
+    problem = out_of_range("threads", threads, 1, None)
+    if problem:
+        raise SystemExit(f"error: {problem}")
     if resume is None:
         claim_run_folder(out, overwrite)
     torch.set_num_threads(threads)
@@ -386,6 +413,11 @@ def load_checkpoint(cls, path: Path, env, normalize: bool):
         raise SystemExit(f"error: checkpoint {str(path)!r} does not exist")
     steps = checkpoint_steps(path)
     side = checkpoint_paths(path.parent, steps)
+    algo = next(k for k, name in ALGORITHMS.items() if name == cls.__name__)
+    try:
+        check_algorithm(path, algo, repr(str(path.parent.parent / CONFIG_FILE)), "checkpoint")
+    except ModelError as err:
+        raise SystemExit(f"error: {err}") from None
     try:
         if normalize:
             if not side["vecnormalize"].is_file():
@@ -485,10 +517,28 @@ def overrides(items: Sequence[str] | None) -> list[tuple[str, Any]]:
     return pairs
 
 
+#: The allowed ranges of the command line's integer options (those of ``config.yml``'s keys,
+#: :data:`agents.config.LIMITS`, and of training: at most ``TRAIN_SEED_STRIDE`` environments).
+OPTION_LIMITS = {
+    "--timesteps": LIMITS["hyperparams.n_timesteps"],
+    "--n-envs": (1, TRAIN_SEED_STRIDE),
+    "--eval-freq": LIMITS["eval_freq"],
+    "--eval-episodes": LIMITS["eval_episodes"],
+    "--checkpoint-freq": LIMITS["checkpoint_freq"],
+    "--threads": (1, None),
+}
+
+
 def main(argv: list[str] | None = None) -> None:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
     if args.seed < 0 or args.seed >= SEED_LIMIT:
-        parser().error(f"--seed must be in [0, {SEED_LIMIT}), got {args.seed}")
+        p.error(f"--seed must be in [0, {SEED_LIMIT}), got {args.seed}")
+    for option, (low, high) in OPTION_LIMITS.items():
+        value = getattr(args, option.removeprefix("--").replace("-", "_"))
+        problem = None if value is None else out_of_range(option, value, low, high)
+        if problem:
+            p.error(problem)
     command = " ".join(["python -m agents.train", *(sys.argv[1:] if argv is None else argv)])
     settings = {
         k: v
@@ -525,8 +575,12 @@ def main(argv: list[str] | None = None) -> None:
             threads=args.threads,
             progress=not args.no_progress,
         )
-    except ConfigError as err:
-        raise SystemExit(f"error: {err}") from None
+    except ConfigError as err:  # a bad --set value or a run's config.yml that cannot be used
+        p.error(str(err))
+    except SystemExit as err:  # a check before training began (the run folder, a checkpoint)
+        if isinstance(err.code, str):
+            p.error(err.code.removeprefix("error: "))
+        raise
 
 
 if __name__ == "__main__":

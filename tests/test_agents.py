@@ -149,19 +149,11 @@ def test_normalised_training_evaluates_with_its_statistics(tmp_path, normalize, 
             load_policy(f"sb3:{out / 'model.zip'}")
 
 
-def test_bad_normalize_setting_is_a_clear_error(tmp_path):
-    with pytest.raises(SystemExit, match="normalize must be"):
-        train.main(
-            [
-                "--timesteps",
-                "256",
-                "--set",
-                "normalize=both",
-                "--out",
-                str(tmp_path),
-                "--no-progress",
-            ]
-        )
+def test_bad_normalize_setting_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        train.main(["--timesteps", "256", "--set", "normalize=both", "--out", str(tmp_path)])
+    assert info.value.code == 2
+    assert "exo-train: error: normalize must be" in capsys.readouterr().err
 
 
 def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
@@ -333,9 +325,12 @@ def test_evaluate_reads_policy_specs_as_exo_bench_does(capsys):
 def test_a_fresh_run_refuses_a_folder_holding_a_run_unless_overwrite(tmp_path, capsys):
     out = run_train(tmp_path, "ppo")
     first = (out / "model.zip").read_bytes()
-    with pytest.raises(SystemExit, match="already holds a training run") as exit_:
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
         run_train(tmp_path, "ppo")
-    assert "--overwrite" in str(exit_.value) and (out / "model.zip").read_bytes() == first
+    message = capsys.readouterr().err.strip().splitlines()[-1]
+    assert exit_.value.code == 2 and "already holds a training run" in message
+    assert "--overwrite" in message and (out / "model.zip").read_bytes() == first
     # --overwrite removes the old run's files first: no checkpoint of the old run remains.
     (out / "checkpoints" / "rl_model_999999_steps.zip").write_bytes(b"old run")
     args = ["--algo", "ppo", "--env", ENV, "--seed", "1", "--timesteps", "1024", "--n-envs", "4"]
@@ -364,3 +359,92 @@ def test_a_model_path_with_equals_signs_is_a_path_not_a_label(tmp_path):
     out.rename(odd)
     policy = evaluate.load_policy(str(odd / "model.zip"))
     assert policy.env_id == ENV
+
+
+def _usage_error(capsys, main, argv: list[str]) -> str:
+    """The message of the usage error (exit status 2) that ``main`` gives for ``argv``."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2, err
+    assert "Traceback" not in err
+    return err.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--n-envs", "0", "--n-envs must be an integer in [1, 10000], got 0"),
+        ("--n-envs", "10001", "--n-envs must be an integer in [1, 10000], got 10001"),
+        ("--eval-episodes", "0", "--eval-episodes must be an integer of at least 1, got 0"),
+        ("--eval-freq", "0", "--eval-freq must be an integer of at least 1, got 0"),
+        ("--checkpoint-freq", "-5", "--checkpoint-freq must be an integer of at least 1, got -5"),
+        ("--timesteps", "0", "--timesteps must be an integer of at least 1, got 0"),
+        ("--threads", "0", "--threads must be an integer of at least 1, got 0"),
+    ],
+)
+def test_out_of_range_options_are_usage_errors(tmp_path, capsys, option, value, message):
+    args = ["--timesteps", "256", "--n-envs", "2", "--set", "n_steps=128", "--set"]
+    args += ["batch_size=64", "--eval-freq", "256", "--out", str(tmp_path / "run")]
+    assert (
+        _usage_error(capsys, train.main, [*args, option, value]) == f"exo-train: error: {message}"
+    )
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    return run_train(tmp_path_factory.mktemp("ppo_run"), "ppo")
+
+
+def _edited_copy(run, tmp_path, old: str, new: str):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(run, out)
+    text = (out / "config.yml").read_text()
+    assert old in text
+    (out / "config.yml").write_text(text.replace(old, new, 1))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("eval_episodes: 2", "eval_episodes: 0", "eval_episodes must be an integer of at least 1"),
+        ("seed: 1", "seed: one", "seed must be an integer of at least 0, got 'one'"),
+        ("  n_envs: 4", "  n_envs: 0", "hyperparams.n_envs must be an integer of at least 1"),
+        ("algo: ppo", "algo: [ppo]", "unknown algo ['ppo']; allowed: ppo, sac, td3"),
+        ("  env_kwargs:", "  env_kwargs: 5\n  unused:", "hyperparams.env_kwargs must be a mapping"),
+    ],
+    ids=["eval_episodes", "seed", "n_envs", "algo", "env_kwargs"],
+)
+def test_an_invalid_config_yml_is_a_usage_error_naming_the_key(
+    ppo_run, tmp_path, capsys, old, new, message
+):
+    out = _edited_copy(ppo_run, tmp_path, old, new)
+    checkpoint = out / "checkpoints" / "rl_model_1024_steps.zip"
+    for main, argv in (
+        (train.main, ["--resume", str(checkpoint), "--no-progress"]),
+        (evaluate.main, [str(out / "model.zip"), "--episodes", "1"]),
+    ):
+        error = _usage_error(capsys, main, argv)
+        assert f"{str(out / 'config.yml')!r}: {message}" in error, error
+
+
+def test_a_model_of_another_algorithm_than_its_config_says_is_named(ppo_run, tmp_path, capsys):
+    out = _edited_copy(ppo_run, tmp_path, "algo: ppo", "algo: sac")
+    config = repr(str(out / "config.yml"))
+    checkpoint = out / "checkpoints" / "rl_model_1024_steps.zip"
+    error = _usage_error(capsys, train.main, ["--resume", str(checkpoint), "--no-progress"])
+    assert error == (
+        f"exo-train: error: checkpoint {str(checkpoint)!r} was saved by PPO, but {config} says "
+        "algo: sac: the checkpoint's algorithm (PPO) differs from the config's (SAC)"
+    )
+    model = out / "model.zip"
+    error = _usage_error(capsys, evaluate.main, [str(model), "--episodes", "1"])
+    assert error == (
+        f"exo-evaluate: error: model {str(model)!r} was saved by PPO, but {config} says "
+        "algo: sac: the model's algorithm (PPO) differs from the config's (SAC)"
+    )

@@ -98,6 +98,21 @@ def _incompatible_model() -> None:
     run_policy(policy, Grid.from_dict({"seeds": 1, "heldout": 0}).conditions()[:1])
 
 
+#: Scratch copies of a shipped model that the cases below make (removed after each case).
+SCRATCH = ("incompatible_model", "mislabelled_model", "bad_config_model")
+
+
+def _edited_model(folder: str, old: str, new: str) -> None:
+    """The shipped pure-RL agent copied to ``folder`` with its config.yml edited, loaded as
+    exo-bench and exo-evaluate load a model."""
+    from exo_bench.policies import PRETRAINED
+
+    shutil.copytree(PRETRAINED / "pure_ppo", folder, dirs_exist_ok=True)
+    config = Path(folder) / "config.yml"
+    config.write_text(config.read_text().replace(old, new, 1))
+    _policy(f"sb3:{Path(folder) / 'model.zip'}")
+
+
 def _agent_on(**env_kwargs) -> None:
     """The shipped residual agent checked against an environment made by hand."""
     import gymnasium as gym
@@ -557,6 +572,24 @@ CASES = [
         r"policy 'incompatible_model' expects observations of shape \(14,\), but .* gives \(12,\)",
     ),
     Case(
+        "model-algorithm",
+        "model file",
+        "a PPO model whose config.yml says algo: sac",
+        lambda: _edited_model("mislabelled_model", "algo: ppo", "algo: sac"),
+        ValueError,
+        r"model 'mislabelled_model/model.zip' was saved by PPO, but "
+        r"'mislabelled_model/config.yml' says algo: sac: the model's algorithm \(PPO\) "
+        r"differs from the config's \(SAC\)",
+    ),
+    Case(
+        "model-config",
+        "model file",
+        "a model whose config.yml says eval_episodes: 0",
+        lambda: _edited_model("bad_config_model", "eval_episodes: 8", "eval_episodes: 0"),
+        ValueError,
+        r"'bad_config_model/config.yml': eval_episodes must be an integer of at least 1, got 0",
+    ),
+    Case(
         "model-missing",
         "model file",
         "sb3:no/such/model.zip",
@@ -622,6 +655,30 @@ CASES = [
         _cli(_train, ["--seed", "-1"]),
         SystemExit,
         r"--seed must be in \[0, 100000\), got -1",
+    ),
+    Case(
+        "cli-train-n-envs",
+        "command line",
+        "exo-train --n-envs 0",
+        _cli(_train, ["--n-envs", "0"]),
+        SystemExit,
+        r"--n-envs must be an integer in \[1, 10000\], got 0",
+    ),
+    Case(
+        "cli-train-eval-episodes",
+        "command line",
+        "exo-train --eval-episodes 0",
+        _cli(_train, ["--eval-episodes", "0"]),
+        SystemExit,
+        r"--eval-episodes must be an integer of at least 1, got 0",
+    ),
+    Case(
+        "cli-train-threads",
+        "command line",
+        "exo-train --threads 0",
+        _cli(_train, ["--threads", "0"]),
+        SystemExit,
+        r"--threads must be an integer of at least 1, got 0",
     ),
     Case(
         "cli-evaluate-episodes",
@@ -745,7 +802,8 @@ def at_root(monkeypatch, tmp_path):
     go to a temporary copy of the working directory."""
     monkeypatch.chdir(ROOT)
     yield
-    shutil.rmtree(ROOT / "incompatible_model", ignore_errors=True)
+    for folder in SCRATCH:
+        shutil.rmtree(ROOT / folder, ignore_errors=True)
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])

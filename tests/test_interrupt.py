@@ -86,7 +86,17 @@ def test_signal_saves_a_checkpoint_and_resume_continues(tmp_path, algo, sig):
         assert last, "the replay buffer is checkpointed"
 
 
-def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path):
+def usage_error(capsys, argv: list[str]) -> str:
+    """The message of the usage error (exit status 2) that exo-train gives for ``argv``."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as info:
+        train.main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2, err
+    return err.strip().splitlines()[-1]
+
+
+def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["--algo", "ppo", "--env", ENV, "--timesteps", "512", "--n-envs", "2"]
     args += ["--set", "n_steps=128", "--set", "batch_size=64", "--checkpoint-freq", "256"]
@@ -101,16 +111,16 @@ def test_a_corrupt_checkpoint_is_a_clear_error_and_replaces_nothing(tmp_path):
         (out / "checkpoints" / "rl_model_vecnormalize_512_steps.pkl").read_bytes()
     )
     snapshot = {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()}
-    with pytest.raises(SystemExit, match="the checkpoint is truncated or corrupt"):
-        train.main(["--resume", str(truncated), "--no-progress"])
+    message = usage_error(capsys, ["--resume", str(truncated), "--no-progress"])
+    assert "the checkpoint is truncated or corrupt" in message
     assert {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()} == snapshot
     companion.unlink()
-    with pytest.raises(SystemExit, match="rl_model_vecnormalize_768_steps.pkl' is missing"):
-        train.main(["--resume", str(truncated), "--no-progress"])
-    with pytest.raises(SystemExit, match="does not exist"):
-        train.main(["--resume", str(out / "checkpoints" / "rl_model_9_steps.zip")])
-    with pytest.raises(SystemExit, match="not a checkpoint"):
-        train.main(["--resume", str(out / "model.zip"), "--no-progress"])
+    message = usage_error(capsys, ["--resume", str(truncated), "--no-progress"])
+    assert "rl_model_vecnormalize_768_steps.pkl' is missing" in message
+    missing = str(out / "checkpoints" / "rl_model_9_steps.zip")
+    assert "does not exist" in usage_error(capsys, ["--resume", missing])
+    message = usage_error(capsys, ["--resume", str(out / "model.zip"), "--no-progress"])
+    assert "not a checkpoint" in message
 
 
 def _partial_files(folder: Path) -> list[Path]:
