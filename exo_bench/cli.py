@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from exo_bench import report
+from exo_bench import preflight, report
 from exo_bench.grid import Grid
 from exo_bench.harness import BenchError, Condition, Policy
 from exo_bench.metrics import nan_to_none
@@ -130,8 +130,14 @@ def run_benchmark(
     ``predict``, or a function of the observation batch (see
     :func:`exo_bench.policies.as_policy`), which run on the local backend.
 
+    ``out`` must take files and a Ray ``address`` must answer
+    (:mod:`exo_bench.preflight`): both are checked before any policy runs.
+
     Returns the metadata (with ``summary``, the per-policy aggregates).
     """
+    preflight.writable_folder(out, "output folder")
+    if backend == "ray" and address:
+        preflight.ray_address(address)
     started = time.perf_counter()
     specs_given = list(specs)
     policies = [as_policy(s) for s in specs]
@@ -455,6 +461,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = p.parse_args(argv)
     if args.chunk is not None and args.chunk < 1:
         p.error(f"--chunk must be at least 1 (conditions per batch), got {args.chunk}")
+    if args.address and args.backend != "ray":
+        p.error("--address is the Ray cluster of --backend ray; add --backend ray")
     overrides = {
         k: v
         for k, v in {
@@ -470,6 +478,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         grid = Grid.from_yaml(args.grid, **overrides) if args.grid else Grid.from_dict(overrides)
         _one_torch_thread()
         out = args.out or Path("results") / args.name
+        # Before anything runs: a run that cannot be written, or a cluster that never
+        # answers, is found out now rather than at the end.
+        preflight.writable_folder(out, "--out")
+        if args.doc:
+            preflight.writable_folder(args.doc.parent, "the folder of --doc")
+        if args.address:
+            preflight.ray_address(args.address)
         specs = args.policy or DEFAULT_POLICIES
         if args.out is None and not args.overwrite:
             keep_other_run(out, specs, grid)
