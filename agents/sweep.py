@@ -389,6 +389,14 @@ def run_sweep(
     resume: bool = False,
     verbose: int = 1,
 ) -> list[dict[str, Any]]:
+    from exo_bench.harness import BenchError
+    from exo_bench.preflight import ray_address
+
+    if address:  # Ray's own connection attempts retry for minutes
+        try:
+            ray_address(address)
+        except BenchError as err:
+            raise SweepError(str(err)) from None
     import ray
     from ray import tune
 

@@ -102,3 +102,33 @@ def test_missing_keys_and_files_are_usage_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main([str(path)])
     assert info.value.code == 2 and "is not valid YAML" in capsys.readouterr().err
+
+
+def test_an_unreachable_ray_address_is_a_usage_error_within_seconds(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    config = tmp_path / "tiny.yml"
+    config.write_text(yaml.safe_dump(TINY))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{s.getsockname()[1]}"  # released: nothing listens there
+    started = time.monotonic()
+    res = subprocess.run(
+        [sys.executable, "-m", "agents.sweep", str(config), "--out", str(tmp_path / "out")]
+        + ["--address", address],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert time.monotonic() - started < 30
+    assert res.returncode == 2, res.stderr
+    assert (
+        f"exo-sweep: error: --address {address!r}: no Ray cluster can be reached there "
+        "(Connection refused)" in res.stderr
+    )
+    assert not (tmp_path / "out").exists()
