@@ -25,7 +25,7 @@ from typing import Any
 
 from exo_bench import preflight, report
 from exo_bench.grid import Grid
-from exo_bench.harness import BenchError, Condition, Policy
+from exo_bench.harness import BenchError, Condition, Policy, forward_fingerprint
 from exo_bench.metrics import nan_to_none
 from exo_bench.policies import REFERENCE_POLICY, as_policy, load_policy
 from exo_env import training_ranges
@@ -209,6 +209,7 @@ def run_benchmark(
                 "kind": p.kind,
                 "env_id": p.env_id,
                 "env_kwargs": dict(p.env_kwargs),
+                "forward_fingerprint": forward_fingerprint(p),
                 **p.info,
             }
             for p in policies

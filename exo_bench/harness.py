@@ -276,6 +276,26 @@ class _Preset:
         return self.policy.predict(observation, state, episode_start, deterministic)
 
 
+def forward_fingerprint(policy: Policy) -> str | None:
+    """A hash of a learned policy's actions on fixed observations (``None`` for a policy
+    without an observation space, such as a classical preset).
+
+    torch's float32 kernels differ between processors in the last bits, and a closed loop
+    amplifies such differences into other episodes; a benchmark's learned rows are reproduced
+    bit for bit where this hash is the recorded one.
+    """
+    space = getattr(policy.predictor, "observation_space", None)
+    if space is None or isinstance(policy.predictor, _Preset):
+        return None
+    import hashlib
+
+    rng = np.random.default_rng(0)
+    obs = (0.5 * rng.standard_normal((64, *space.shape))).astype(np.float32)
+    actions, _ = policy.predictor.predict(obs, deterministic=True)
+    data = np.ascontiguousarray(np.asarray(actions, dtype=np.float32)).tobytes()
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
 def bind(policy: Policy, env: Any) -> None:
     """Prepares ``policy`` for ``env`` (a batched env): checks the observation and binds
     classical controllers to its layout."""

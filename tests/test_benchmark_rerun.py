@@ -6,6 +6,12 @@ the first and the last friction and stiffness of the committed grid, every refer
 first noise seed and the first eight held-out episodes. An episode's row does not depend on
 which other episodes share its batch, so the subset's CSV must be, byte for byte, the committed
 header and the committed rows of those conditions.
+
+The rows of a learned policy are compared where torch computes its forward pass as it did for
+the committed run (the policy's ``forward_fingerprint`` in metadata.json): torch's float32
+kernels differ between processors in the last bits, which a closed loop amplifies. Elsewhere
+they are left out with a warning; the classical policies' rows, computed in Rust, are compared
+on every machine.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import warnings
 from pathlib import Path
 
 from exo_bench import Grid, run_benchmark
@@ -38,12 +45,28 @@ def subset() -> tuple[list[str], Grid]:
 
 def test_a_rerun_reproduces_the_committed_rows_byte_for_byte(tmp_path):
     specs, grid = subset()
-    run_benchmark(specs, grid, tmp_path, progress=False, figures=False)
+    meta = run_benchmark(specs, grid, tmp_path, progress=False, figures=False)
+    committed = json.loads((COMMITTED / "metadata.json").read_text())["policies"]
+    recorded = {p["label"]: p.get("forward_fingerprint") for p in committed}
+    other = {
+        p["label"]
+        for p in meta["policies"]
+        if p["forward_fingerprint"] is not None and p["forward_fingerprint"] != recorded[p["label"]]
+    }
+    if other:
+        warnings.warn(
+            f"torch's forward pass differs from the committed run's on this machine: the rows "
+            f"of {sorted(other)} are not compared",
+            stacklevel=1,
+        )
+    assert len(other) < len(specs)
     lines = (COMMITTED / "results.csv").read_text().splitlines(keepends=True)
     header = next(csv.reader(io.StringIO(lines[0])))
     keep = [lines[0]]
     for line in lines[1:]:
         row = dict(zip(header, next(csv.reader(io.StringIO(line))), strict=True))
+        if row["policy"] in other:
+            continue
         seed = int(row["seed"])
         if row["group"] == "heldout":
             chosen = seed < TEST_SEED + grid.heldout
@@ -55,5 +78,7 @@ def test_a_rerun_reproduces_the_committed_rows_byte_for_byte(tmp_path):
             )
         if chosen:
             keep.append(line)
-    assert len(keep) == 1 + len(specs) * len(grid.conditions())
-    assert (tmp_path / "results.csv").read_bytes() == "".join(keep).encode()
+    assert len(keep) == 1 + (len(specs) - len(other)) * len(grid.conditions())
+    rerun = (tmp_path / "results.csv").read_text().splitlines(keepends=True)
+    rerun = rerun[:1] + [r for r in rerun[1:] if r.split(",", 1)[0] not in other]
+    assert "".join(rerun) == "".join(keep)
