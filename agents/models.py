@@ -77,6 +77,20 @@ def check_algorithm(path: Path, algo: str, config: str, what: str = "model") -> 
         )
 
 
+def require_training_extra(what: str) -> None:
+    """:class:`ModelError` naming the extra to install when torch or stable-baselines3 is
+    missing (the core install runs the environments and the classical policies only)."""
+    import importlib.util
+
+    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ModelError(
+            f"{what} needs {' and '.join(missing)}, which the core install leaves out: install "
+            "the `train` extra (pip install '.[train]' in the repository, or "
+            "'exo_env-<version>.whl[train]' for a wheel)"
+        )
+
+
 @dataclass
 class Model:
     """A model loaded from disk, ready to act.
@@ -244,6 +258,7 @@ def load_model(path: Path, source: str | None = None) -> Model:
         norm_obs, _ = config.normalize
     except ConfigError as err:
         raise ModelError(str(err)) from None
+    require_training_extra(f"the learned policy {str(path)!r}")
     check_algorithm(path, config.algo, repr(str(config_path)))
     try:
         model = algorithm_class(config.algo).load(path, device="cpu")

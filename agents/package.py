@@ -4,6 +4,7 @@
         runs/ppo_BowdenForceResidual-v0_s1 runs/ppo_BowdenForceResidual-v0_s2
     python -m agents.package --name pure_ppo runs/ppo_BowdenForce-v0_s0
     python -m agents.package --name residual_ppo --refresh
+    python -m agents.package --name mine runs/my_run --out runs/my_run/card   # your own run
 
 Every run's final model is evaluated on the held-out test conditions (seeds from 2·10⁹,
 never seen in training or model selection) beside DOB+FFPD on the same conditions; the run
@@ -29,7 +30,7 @@ import numpy as np
 from agents.config import TrainConfig
 from agents.evaluate import evaluate, load_policy
 from agents.models import CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, PRETRAINED
-from exo_bench.harness import PRESET_LABELS, baseline_policy
+from exo_bench.harness import PRESET_LABELS, baseline_policy, forward_fingerprint
 from exo_bench.metrics import format_ci, mean_ci
 
 #: The classical controller every agent is compared with.
@@ -136,8 +137,15 @@ def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
         theirs = evaluate_reference(best["config"], episodes, corrected)
         summary["own_base"] = {"preset": corrected, **reference_entry(theirs)}
     over_seeds(summary)
+    summary["forward_fingerprint"] = fingerprint(out / MODEL_FILE)
     write_card(summary, best["config"], out)
     return summary
+
+
+def fingerprint(model: Path) -> str | None:
+    """The model's forward fingerprint (:func:`exo_bench.harness.forward_fingerprint`): its
+    test figures are reproduced bit for bit where torch computes the same one."""
+    return forward_fingerprint(load_policy(str(model)))
 
 
 def refresh(folder: Path) -> dict[str, Any]:
@@ -152,6 +160,7 @@ def refresh(folder: Path) -> dict[str, Any]:
     shipped = next(i for i, s in enumerate(summary["seeds"]) if s["seed"] == config.seed)
     summary["seeds"][shipped] = seed_entry(config, test, base)
     over_seeds(summary)
+    summary["forward_fingerprint"] = fingerprint(folder / MODEL_FILE)
     write_card(summary, config, folder)
     return summary
 
@@ -260,19 +269,29 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="*", type=Path)
-    p.add_argument("--name", required=True)
-    p.add_argument("--episodes", type=int, default=64)
+    p.add_argument("runs", nargs="*", type=Path, help="run folders of exo-train (seeds)")
+    p.add_argument("--name", required=True, help="the agent's name")
     p.add_argument(
-        "--refresh", action="store_true", help="evaluate the shipped agent NAME again (no runs)"
+        "--out",
+        type=Path,
+        help="where the card goes (default: agents/pretrained/NAME, the shipped agents)",
+    )
+    p.add_argument("--episodes", type=int, default=64, help="test episodes (at least 1)")
+    p.add_argument(
+        "--refresh", action="store_true", help="evaluate the agent in the folder again (no runs)"
     )
     args = p.parse_args(argv)
-    folder = PRETRAINED / args.name
+    if args.episodes < 1:
+        p.error(f"--episodes must be at least 1, got {args.episodes}")
+    folder = args.out or PRETRAINED / args.name
+    for run in args.runs:
+        if not (run / MODEL_FILE).is_file() or not (run / CONFIG_FILE).is_file():
+            p.error(f"{run} is not a run folder of exo-train (no {MODEL_FILE} and {CONFIG_FILE})")
     if args.refresh:
         if args.runs:
             p.error("--refresh takes no runs: it evaluates the shipped agent again")
         if not (folder / "results.json").is_file():
-            p.error(f"no shipped agent {args.name!r} in {PRETRAINED}")
+            p.error(f"no packaged agent in {folder} (no results.json)")
         refresh(folder)
     else:
         if not args.runs:

@@ -3,7 +3,9 @@ them, and its shell commands in their cheapest form."""
 
 from __future__ import annotations
 
+import os
 import re
+import sys
 from pathlib import Path
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -47,10 +49,17 @@ def test_the_readme_shell_commands_parse(monkeypatch):
     import argparse
     import importlib
     import shlex
+    import shutil
     import subprocess
-    from importlib.metadata import entry_points
+    from importlib.metadata import distribution
 
-    scripts = {e.name: e.value for e in entry_points(group="console_scripts")}
+    # The project's own programs are parsed; another program (pip, maturin) must only exist.
+    scripts = {
+        e.name: e.value
+        for e in distribution("exo-env").entry_points
+        if e.group == "console_scripts"
+    }
+    venv_bin = Path(sys.executable).parent
     original = argparse.ArgumentParser.parse_args
 
     def parse_then_stop(self, args=None, namespace=None):
@@ -66,7 +75,10 @@ def test_the_readme_shell_commands_parse(monkeypatch):
             dry = subprocess.run(["make", "-n", *words[1:]], cwd=README.parent, capture_output=True)
             assert dry.returncode == 0, f"README: {command!r}: {dry.stderr.decode()}"
             continue
-        assert program in scripts, f"README: {command!r} runs an unknown program {program!r}"
+        if program not in scripts:
+            found = shutil.which(program, path=f"{venv_bin}:{os.environ.get('PATH', '')}")
+            assert found, f"README: {command!r} runs {program!r}, which is not installed"
+            continue
         module, _, function = scripts[program].partition(":")
         main = getattr(importlib.import_module(module), function)
         try:
