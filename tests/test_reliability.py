@@ -349,3 +349,25 @@ def test_csv_references_name_their_encoding_and_header_errors(tmp_path):
     twice.write_text("time,force,force\n0,5,6\n1,10,11\n")
     with pytest.raises(ValueError, match="'force' 2 times"):
         read_profile_csv(twice)
+
+
+def test_a_large_batch_reset_stops_at_ctrl_c_and_asks_for_a_new_reset():
+    setup = """
+    template = c.CoreEnv()
+    batch = c.BatchCore(200_000, template)
+    obs = np.zeros((200_000, template.observation_dim), np.float32)
+    out = (obs, np.zeros(200_000), np.zeros(200_000, bool), np.zeros(200_000, bool), obs.copy())
+    def reset_then_step():
+        try:
+            batch.reset(obs, seed=0)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt", round(time.monotonic() - sent[0], 3))
+        batch.step(np.zeros(200_000), *out)
+    """
+    code = CHILD.format(setup=textwrap.dedent(setup), call="reset_then_step()", delay=0.5)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    lines = out.stdout.splitlines()
+    first, late = lines[0].split()
+    assert first == "KeyboardInterrupt" and float(late) < 0.2, out.stdout + out.stderr
+    # The step after it is refused: no environment runs a half-reset batch's episode.
+    assert lines[1].split()[0] == "RuntimeError", out.stdout

@@ -210,12 +210,19 @@ impl BatchEnv {
             Rows::new(&mut self.infos, n)?,
             Rows::new(obs, n)?,
         );
-        for_each_chunk(parts, 1, workers(n), |rows, (env, info, row)| {
+        let out = for_each_chunk(parts, 1, workers(n), |rows, (env, info, row)| {
+            crate::interrupt::check()?;
             let (env, info) = (&mut env[0], &mut info[0]);
             env.reset(seed.map(|s| s.wrapping_add(rows.start as u64)), &[], row)?;
             *info = *env.info();
             Ok(())
-        })
+        });
+        if out.is_err() {
+            // A reset cut short (an error, Ctrl-C) leaves no mix of old and new episodes: every
+            // environment waits for the next reset.
+            self.envs.iter_mut().for_each(ForceEnv::abandon);
+        }
+        out
     }
 
     /// Resets environment `i` (with its own `seed`, and parameters fixed by `overrides`).

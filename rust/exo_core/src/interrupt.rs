@@ -40,6 +40,31 @@ pub fn set_hook(hook: fn() -> bool) {
     let _ = HOOK.set(hook);
 }
 
+thread_local! {
+    static SHARED: std::cell::RefCell<Poll> = std::cell::RefCell::new(Poll::new());
+    static STOPPED: Cell<bool> = const { Cell::new(false) };
+}
+
+/// [`Poll::check`] on this thread's poll, for loops whose work is spread over many short calls
+/// (a batch resetting its environments one after the other). Once it has stopped a call it
+/// keeps failing on this thread until [`clear`], so that the rest of the call's work is
+/// skipped rather than done.
+pub fn check() -> Result<()> {
+    if STOPPED.with(Cell::get) {
+        return Err(Error::Interrupted);
+    }
+    let out = SHARED.with(|p| p.borrow_mut().check());
+    if out.is_err() {
+        STOPPED.with(|s| s.set(true));
+    }
+    out
+}
+
+/// Forgets an interruption of [`check`] on this thread (at the start of every call).
+pub fn clear() {
+    STOPPED.with(|s| s.set(false));
+}
+
 /// The interruption state of one long call.
 #[derive(Debug)]
 pub struct Poll {

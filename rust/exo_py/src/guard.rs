@@ -58,6 +58,7 @@ pub fn run<T>(
     fault: bool,
     f: impl FnOnce() -> Result<T, Error>,
 ) -> Result<Result<T, Error>, Box<dyn std::any::Any + Send>> {
+    exo_core::interrupt::clear();
     catch_unwind(AssertUnwindSafe(|| {
         if fault {
             panic!("injected fault (test hook)");

@@ -235,6 +235,11 @@ impl ForceEnv {
         self.needs_reset
     }
 
+    /// Ends the running episode: `step` refuses until the next `reset`.
+    pub fn abandon(&mut self) {
+        self.needs_reset = true;
+    }
+
     /// Agent steps taken in this episode.
     pub fn steps(&self) -> u64 {
         self.steps
