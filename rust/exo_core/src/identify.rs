@@ -26,6 +26,9 @@ use crate::control::filters::{lag_power, Iir, TransferFunction};
 use crate::error::{check_range, Error, Result};
 use crate::interrupt::Poll;
 
+/// Most samples a fit takes (10 s at 1 MHz; the fit's matrices need about 100 bytes each).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
 /// Most delays tried by the grid search: a tenth of a sample apart up to this many, spread
 /// evenly over `[0, max_delay]` beyond (so that the work does not grow with the sample rate).
 pub const MAX_DELAY_GRID: usize = 2000;
@@ -235,10 +238,14 @@ pub fn identify_velocity_loop(
     check_range("filter_corner", settings.filter_corner, 1.0, 1e5)?;
     check_range("max_delay", settings.max_delay, 0.0, 1.0)?;
     check_range("settle", settings.settle, 0.0, 1e4)?;
-    if t.len() < 100 {
+    if t.len() < 100 || t.len() > MAX_SAMPLES {
         return Err(Error::invalid(
             "t",
-            format!("needs at least 100 samples, got {}", t.len()),
+            format!(
+                "needs 100 to {MAX_SAMPLES} samples (the fit holds several copies of them), \
+                 got {}",
+                t.len()
+            ),
         ));
     }
     for (name, v) in [("t", t), ("command", command), ("speed", speed)] {
