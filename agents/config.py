@@ -38,6 +38,7 @@ from typing import Any
 
 import yaml
 
+from exo_env.options import did_you_mean
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
 #: The algorithms a run may use: name in configs and on the command line -> stable-baselines3
@@ -97,20 +98,232 @@ def out_of_range(name: str, value: Any, low: int, high: int | None) -> str | Non
     return f"{name} must be an integer {allowed}, got {value!r}"
 
 
-def load_hyperparams(
-    algo: str, env_id: str, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()
-) -> dict[str, Any]:
-    """The entry of ``env_id`` in ``{algo}.yml`` with ``overrides`` applied in order."""
-    path = HYPERPARAMS / f"{algo}.yml"
-    with path.open() as f:
-        table = load_yaml(f)
+def hyperparams_entry(
+    algo: str, env_id: str, path: Path | None = None
+) -> tuple[dict[str, Any], str]:
+    """The entry of ``env_id`` in the hyperparameter file ``path`` (default the shipped
+    ``{algo}.yml``; one's own in the same format, keyed by env id) and how messages name it;
+    :class:`ConfigError` naming the file if it is missing, not YAML or has no such entry."""
+    if path is None:
+        path = HYPERPARAMS / f"{algo}.yml"
+    name = repr(str(path))
+    if not path.is_file():
+        raise ConfigError(f"hyperparameter file {name} does not exist")
+    try:
+        table = load_yaml(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        problem = " ".join(str(err).split())
+        raise ConfigError(f"hyperparameter file {name} is not valid YAML: {problem}") from None
+    if not isinstance(table, dict):
+        raise ConfigError(f"hyperparameter file {name} must map environment ids to entries")
     if env_id not in table:
-        raise ConfigError(f"{path} has no entry for env id {env_id!r}; entries: {sorted(table)}")
-    config = dict(table[env_id])
+        entries = [str(k) for k in table]
+        raise ConfigError(
+            f"{name} has no entry for env id {env_id!r}{did_you_mean(env_id, entries)}; "
+            f"entries: {sorted(entries)}"
+        )
+    entry = table[env_id]
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{name}: the entry of {env_id!r} must be a mapping, got {entry!r}")
+    return dict(entry), f"{name} ({env_id})"
+
+
+def load_hyperparams(
+    algo: str,
+    env_id: str,
+    overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (),
+    path: Path | None = None,
+) -> dict[str, Any]:
+    """The entry of ``env_id`` in ``{algo}.yml`` (or in the file ``path``) with ``overrides``
+    applied in order."""
+    config, _ = hyperparams_entry(algo, env_id, path)
     items = overrides.items() if isinstance(overrides, Mapping) else overrides
     for key, value in items:
         set_dotted(config, key, value)
     return config
+
+
+#: Hyperparameters that training consumes itself (the others are keywords of the algorithm's
+#: constructor), with the algorithms each applies to.
+PROJECT_KEYS: dict[str, tuple[str, ...]] = {
+    "n_envs": tuple(ALGORITHMS),
+    "n_timesteps": tuple(ALGORITHMS),
+    "policy": tuple(ALGORITHMS),
+    "normalize": tuple(ALGORITHMS),
+    "zero_init_actor": tuple(ALGORITHMS),
+    "env_kwargs": tuple(ALGORITHMS),
+    "action_noise_std": ("td3",),
+    "critic_warmup": ("sac", "td3"),
+}
+#: Keywords of the algorithms' constructors that training sets itself, with what sets them.
+SET_BY_TRAINING = {
+    "env": "the run's environments (--env and env_kwargs)",
+    "seed": "the run's seed (--seed)",
+    "device": "training (the CPU)",
+    "verbose": "training",
+    "tensorboard_log": "training (the run folder's tensorboard/)",
+    "_init_setup_model": "training",
+    "action_noise": "action_noise_std (td3)",
+}
+#: Keywords of a policy's constructor that the algorithm sets, with what sets them.
+SET_BY_ALGORITHM = {
+    "observation_space": "the environment",
+    "action_space": "the environment",
+    "lr_schedule": "learning_rate",
+    "use_sde": "the algorithm's use_sde",
+}
+#: Hyperparameters whose entries are checked too: the environment's keywords and the policy's.
+NESTED_KEYS = ("env_kwargs", "policy_kwargs")
+
+
+def _parameters(function: Any) -> list[str]:
+    import inspect
+
+    return [
+        name
+        for name, p in inspect.signature(function).parameters.items()
+        if name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    ]
+
+
+def hyperparameter_names(algo: str) -> list[str]:
+    """The hyperparameters a run of ``algo`` takes: the project's (:data:`PROJECT_KEYS`) and
+    the keywords of the stable-baselines3 class that training does not set itself."""
+    from agents.models import algorithm_class
+
+    own = [k for k, algos in PROJECT_KEYS.items() if algo in algos]
+    sb3 = [k for k in _parameters(algorithm_class(algo).__init__) if k not in SET_BY_TRAINING]
+    return sorted({*own, *sb3})
+
+
+def policy_names(algo: str) -> list[str]:
+    """The policies of ``algo`` (the ``policy`` hyperparameter)."""
+    from agents.models import algorithm_class
+
+    return list(algorithm_class(algo).policy_aliases)
+
+
+def policy_keyword_names(algo: str, policy: str) -> list[str]:
+    """The entries ``policy_kwargs`` may have for ``policy`` of ``algo``: the keywords of the
+    policy's constructor that the algorithm does not set."""
+    from agents.models import algorithm_class
+
+    cls = algorithm_class(algo).policy_aliases[policy]
+    return [k for k in _parameters(cls.__init__) if k not in SET_BY_ALGORITHM]
+
+
+def check_env_id(env_id: str, source: str = "env_id") -> None:
+    """:class:`ConfigError` unless ``env_id`` is an environment training can run (batched)."""
+    from exo_env.vector import ENV_CLASSES
+
+    if env_id not in ENV_CLASSES:
+        hint = did_you_mean(str(env_id), list(ENV_CLASSES))
+        raise ConfigError(
+            f"{source}: unknown environment id {env_id!r}{hint}; allowed: {', '.join(ENV_CLASSES)}"
+        )
+
+
+def check_key(algo: str, env_id: str, key: str, source: str, policy: Any = "MlpPolicy") -> None:
+    """:class:`ConfigError` unless the (dotted) hyperparameter ``key`` is one a run of ``algo``
+    on ``env_id`` takes: see :func:`hyperparameter_names`; ``env_kwargs.NAME`` a keyword of the
+    environment (``exo_env.env_specs()``), ``policy_kwargs.NAME`` one of ``policy``'s. The
+    message starts with ``source`` (where the key was written), names the key, suggests the
+    closest valid name and lists the allowed ones."""
+    from exo_env import env_specs
+    from exo_env.vector import ENV_CLASSES
+
+    if not isinstance(key, str):
+        raise ConfigError(f"{source}: hyperparameter names must be strings, got {key!r}")
+    head, _, rest = key.partition(".")
+    if head in SET_BY_TRAINING:
+        raise ConfigError(
+            f"{source}: {head} is not a hyperparameter: it is set by {SET_BY_TRAINING[head]}"
+        )
+    if head in PROJECT_KEYS and algo not in PROJECT_KEYS[head]:
+        raise ConfigError(
+            f"{source}: {head} applies to {', '.join(PROJECT_KEYS[head])} only, not to {algo}"
+        )
+    allowed = hyperparameter_names(algo)
+    if head not in allowed:
+        raise ConfigError(
+            f"{source}: unknown hyperparameter {head!r} for {algo}{did_you_mean(head, allowed)}; "
+            f"allowed: {', '.join(allowed)}"
+        )
+    if not rest or head not in NESTED_KEYS:
+        return
+    name = rest.split(".")[0]
+    if head == "env_kwargs":
+        check_env_id(env_id, source)
+        names = list(ENV_CLASSES[env_id].default_keywords())
+        if name in names:
+            return
+        groups = {s["name"]: s["group"] for s in env_specs()}
+        if name in groups:
+            raise ConfigError(
+                f"{source}: {key}: {name!r} is a keyword of the {groups[name]} environments, "
+                f"not of {env_id}; its keywords: {', '.join(names)}"
+            )
+        owner = env_id
+    else:
+        if policy not in policy_names(algo):
+            return  # the policy itself is refused by check_hyperparams
+        names = policy_keyword_names(algo, policy)
+        if name in names:
+            return
+        if name in SET_BY_ALGORITHM:
+            raise ConfigError(f"{source}: {key} is set by {SET_BY_ALGORITHM[name]}")
+        owner = f"{algo}'s {policy}"
+    raise ConfigError(
+        f"{source}: {key}: {owner} has no keyword {name!r}{did_you_mean(name, names)}; "
+        f"its keywords: {', '.join(names)}"
+    )
+
+
+def check_environment(env_id: str, env_kwargs: Mapping[str, Any], source: str) -> None:
+    """:class:`ConfigError` (starting with ``source``) if the environment ``env_id`` refuses
+    ``env_kwargs``: one is built, as training builds its own, and closed."""
+    from exo_env.sb3 import RustVecEnv
+
+    check_env_id(env_id, source)
+    try:
+        RustVecEnv(env_id, num_envs=1, **env_kwargs).close()
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{source}: env_kwargs: {err}") from None
+
+
+def hyperparameter_keys(key: str, value: Any) -> list[str]:
+    """``key`` and, for a mapping of :data:`NESTED_KEYS`, the dotted keys of its entries."""
+    if key in NESTED_KEYS and isinstance(value, Mapping):
+        return [key, *(f"{key}.{k}" if isinstance(k, str) else k for k in value)]
+    return [key]
+
+
+def check_hyperparams(
+    algo: str,
+    env_id: str,
+    hyperparams: Mapping[str, Any],
+    source: str = "hyperparams",
+    keys: Iterable[tuple[str, Any]] | None = None,
+) -> None:
+    """:class:`ConfigError` for the first key of ``hyperparams`` (or of the ``(key, value)``
+    pairs ``keys`` set in it) that a run of ``algo`` on ``env_id`` does not take, and for a
+    ``policy`` that is not one of ``algo``'s (see :func:`check_key`). Runs before anything is
+    created: a misspelt key never reaches the algorithm's constructor."""
+    policy = hyperparams.get("policy", "MlpPolicy")
+    pairs = hyperparams.items() if keys is None else keys
+    for key, value in pairs:
+        for dotted in hyperparameter_keys(key, value):
+            check_key(algo, env_id, dotted, source, policy)
+    for name in ("env_kwargs", "policy_kwargs"):
+        value = hyperparams.get(name)
+        if value is not None and not isinstance(value, Mapping):
+            raise ConfigError(f"{source}: {name} must be a mapping, got {value!r}")
+    if "policy" in hyperparams and policy not in policy_names(algo):
+        raise ConfigError(
+            f"{source}: unknown policy {policy!r} for {algo}"
+            f"{did_you_mean(str(policy), policy_names(algo))}; allowed: "
+            f"{', '.join(policy_names(algo))}"
+        )
 
 
 def set_dotted(config: dict[str, Any], key: str, value: Any) -> None:
@@ -221,14 +434,25 @@ class TrainConfig:
         *,
         timesteps: int | None = None,
         n_envs: int | None = None,
+        hyperparams_file: Path | None = None,
+        overrides_source: str = "override",
         **settings: Any,
     ) -> TrainConfig:
-        """A new run: the hyperparameters of ``algo`` for ``env_id`` with ``overrides``
-        (key -> value, dotted keys for nested entries), ``timesteps`` and ``n_envs`` setting
-        ``n_timesteps`` and ``n_envs``; ``settings`` are the other fields (``eval_freq``, ...)."""
+        """A new run: the hyperparameters of ``algo`` for ``env_id`` (from ``hyperparams_file``,
+        by default the shipped ``{algo}.yml``) with ``overrides`` (key -> value, dotted keys for
+        nested entries), ``timesteps`` and ``n_envs`` setting ``n_timesteps`` and ``n_envs``;
+        ``settings`` are the other fields (``eval_freq``, ...). The file's entry and the
+        overrides are checked key by key (:func:`check_hyperparams`), a bad key named with the
+        file or with ``overrides_source`` (``--set`` on the command line)."""
         if algo not in ALGORITHMS:
             raise ConfigError(f"unknown algo {algo!r}; allowed: {', '.join(ALGORITHMS)}")
-        hyperparams = load_hyperparams(algo, env_id, overrides)
+        check_env_id(env_id)
+        hyperparams, source = hyperparams_entry(algo, env_id, hyperparams_file)
+        check_hyperparams(algo, env_id, hyperparams, source)
+        items = list(overrides.items() if isinstance(overrides, Mapping) else overrides)
+        for key, value in items:
+            set_dotted(hyperparams, key, value)
+        check_hyperparams(algo, env_id, hyperparams, overrides_source, items)
         if timesteps is not None:
             hyperparams["n_timesteps"] = timesteps
         if n_envs is not None:

@@ -4,8 +4,17 @@
     exo-train --algo sac --env exo_env/BowdenForce-v0 --seed 1 --timesteps 50000
     python -m agents.train --resume runs/<run>/checkpoints/rl_model_40000_steps.zip
 
-Hyperparameters come from ``agents/hyperparams/{algo}.yml`` keyed by env id (``--set key=value``
-overrides one, the value parsed as YAML). The command line resolves them into a
+Hyperparameters come from ``agents/hyperparams/{algo}.yml`` keyed by env id, or from one's own
+file in that format (``--conf-file PATH``, as in rl-baselines3-zoo); ``--set key=value``
+overrides one (the value parsed as YAML 1.2: ``1e-3`` is a number), a dotted key a nested entry
+(``env_kwargs.residual_scale=0.5``). Before anything is created every key is checked: against
+the keywords of the algorithm's stable-baselines3 class and the project's own (``n_envs``,
+``n_timesteps``, ``policy``, ``normalize``, ``zero_init_actor``, ``env_kwargs``, and
+``critic_warmup``, ``action_noise_std`` for the off-policy algorithms), an ``env_kwargs`` entry
+against the environment's keywords (``exo_env.env_specs()``), a ``policy_kwargs`` entry against
+the policy's; a misspelt key, a missing file, or values the environments refuse are usage
+errors (exit status 2) that name the key or file and suggest the closest valid name, and no
+run folder is left behind. The command line resolves them into a
 :class:`agents.config.TrainConfig`, as ``agents.sweep`` does for its trials, and :func:`train`
 trains that object and saves it as the run's ``config.yml``. Training runs on a batched
 ``RustVecEnv`` under ``VecMonitor`` (and ``VecNormalize`` where the config asks for it). An
@@ -14,7 +23,10 @@ evaluation callback runs on held-out validation conditions — randomised episod
 ``s·10⁴ + i``) — and keeps the best model; ``agents.evaluate`` tests on another held-out set
 (seeds from 2·10⁹). Checkpoints (with replay buffer and normaliser statistics, each written to
 a temporary file and renamed, so a checkpoint is complete or absent), tensorboard logs, a
-progress bar, and the resolved config next to the model; ``--resume`` continues a checkpoint
+progress bar, and the resolved config next to the model. Each evaluation logs, beside the
+mean return, the episodes' force RMSE and max |error| in newtons (tensorboard ``eval/rmse_N``
+and ``eval/max_error_N``; ``eval/evaluations.npz`` gains the arrays ``rmse`` and ``max_error``,
+shaped like ``results``: :mod:`agents.validation`). ``--resume`` continues a checkpoint
 with its step count, replay buffer, normaliser, evaluation log and saved config
 (``--timesteps`` sets a new total; ``--eval-freq``, ``--eval-episodes`` and
 ``--checkpoint-freq`` replace the run's own), and each training environment goes on with the
@@ -32,6 +44,7 @@ its base controller.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import platform
 import shutil
@@ -42,13 +55,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from agents.config import (
     ALGORITHMS,
     LIMITS,
+    PROJECT_KEYS,
     SEED_LIMIT,
     ConfigError,
     TrainConfig,
+    check_hyperparams,
     load_yaml,
     out_of_range,
 )
@@ -123,8 +139,6 @@ def with_warmup(cls):
             if self.num_timesteps >= self.warmup_steps:
                 return super().train(gradient_steps, batch_size)
             # Critic only: the actor (and its target) leave the update as they entered it.
-            import copy
-
             held = [copy.deepcopy(m.state_dict()) for m in self._actor_modules()]
             super().train(gradient_steps, batch_size)
             for module, state in zip(self._actor_modules(), held, strict=True):
@@ -137,18 +151,6 @@ def with_warmup(cls):
     return Warmup
 
 
-ALGO_KEYS = {
-    "n_envs",
-    "n_timesteps",
-    "policy",
-    "normalize",
-    "zero_init_actor",
-    "env_kwargs",
-    "action_noise_std",
-    "critic_warmup",
-}
-
-
 def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: str | None):
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -159,7 +161,9 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
             raise SystemExit("error: critic_warmup applies to the off-policy algorithms (sac, td3)")
         cls = with_warmup(cls)
         cls.warmup_steps = warmup
-    kwargs = {k: v for k, v in config.items() if k not in ALGO_KEYS}
+    # A copy: SB3 writes into policy_kwargs (SAC sets use_sde there), and the run's config
+    # records what was asked for.
+    kwargs = copy.deepcopy({k: v for k, v in config.items() if k not in PROJECT_KEYS})
     if algo == "td3" and config.get("action_noise_std"):
         n = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(
@@ -200,7 +204,7 @@ def train(
     the validation and test blocks), and a fresh run refuses a folder that holds a run unless
     ``overwrite`` (which removes that run's files first, so that no two runs mix)."""
     import torch
-    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents import episodes
@@ -211,6 +215,7 @@ def train(
         remove_partial_files,
         save_checkpoint,
     )
+    from agents.validation import ValidationCallback
 
     if not 0 <= config.seed < SEED_LIMIT:
         raise SystemExit(
@@ -229,23 +234,25 @@ def train(
     problem = out_of_range("threads", threads, 1, None)
     if problem:
         raise SystemExit(f"error: {problem}")
-    if resume is None:
-        claim_run_folder(out, overwrite)
-    torch.set_num_threads(threads)
+    # A resumed model is loaded, not constructed: only the environment's keywords are used.
+    keys = None if resume is None else [("env_kwargs", config.env_kwargs)]
+    check_hyperparams(config.algo, config.env_id, config.hyperparams, keys=keys)
     if resume is not None:
         if not resume.is_file():
             raise SystemExit(f"error: checkpoint {str(resume)!r} does not exist")
         checkpoint_steps(resume)
-    previous_wall = (config.wall_time_s or 0.0) if resume is not None else 0.0
-    out.mkdir(parents=True, exist_ok=True)
-    for folder in (out, out / "checkpoints"):
-        remove_partial_files(folder)
+    torch.set_num_threads(threads)
+    # The environments (and a fresh run's model) are built before the run folder is touched:
+    # a value they refuse leaves nothing behind.
     n_envs = config.n_envs
     norm_obs, norm_reward = config.normalize
-    env = make_env(config.env_id, n_envs, config.seed * TRAIN_SEED_STRIDE, config.env_kwargs)
-    eval_env = make_env(
-        config.env_id, min(n_envs, config.eval_episodes), EVAL_SEED, config.env_kwargs
-    )
+    try:
+        env = make_env(config.env_id, n_envs, config.seed * TRAIN_SEED_STRIDE, config.env_kwargs)
+        eval_env = make_env(
+            config.env_id, min(n_envs, config.eval_episodes), EVAL_SEED, config.env_kwargs
+        )
+    except ValueError as err:  # a value of env_kwargs the environment refuses
+        raise ConfigError(f"hyperparams.env_kwargs: {err}") from None
     if norm_obs or norm_reward:
         gamma = config.hyperparams.get("gamma", 0.99)
         env = VecNormalize(env, gamma=gamma, norm_obs=norm_obs, norm_reward=norm_reward)
@@ -259,8 +266,13 @@ def train(
         model = build_model(
             config.algo, config.hyperparams, env, config.seed, str(out / "tensorboard")
         )
+        claim_run_folder(out, overwrite)
+    previous_wall = (config.wall_time_s or 0.0) if resume is not None else 0.0
+    out.mkdir(parents=True, exist_ok=True)
+    for folder in (out, out / "checkpoints"):
+        remove_partial_files(folder)
     every = max(config.eval_freq // n_envs, 1)
-    evaluation = EvalCallback(
+    evaluation = ValidationCallback(
         eval_env,
         n_eval_episodes=config.eval_episodes,
         eval_freq=every,
@@ -271,7 +283,7 @@ def train(
         callback_after_eval=after_eval,
     )
     if resume is not None:
-        continue_evaluations(evaluation, out / "eval" / "evaluations.npz", model.num_timesteps)
+        evaluation.continue_log(model.num_timesteps)
     stop = StopOnSignal()
     callbacks = CallbackList(
         [
@@ -442,19 +454,6 @@ def load_checkpoint(cls, path: Path, env, normalize: bool):
     return model
 
 
-def continue_evaluations(callback, log: Path, steps: int) -> None:
-    """Starts ``callback``'s evaluation log from the run's earlier evaluations (up to ``steps``)."""
-    if not log.is_file():
-        return
-    data = np.load(log)
-    keep = data["timesteps"] <= steps
-    callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
-    callback.evaluations_results = [list(r) for r in data["results"][keep]]
-    callback.evaluations_length = [list(n) for n in data["ep_lengths"][keep]]
-    if callback.evaluations_results:
-        callback.best_mean_reward = float(max(np.mean(r) for r in callback.evaluations_results))
-
-
 def _versions() -> dict[str, str]:
     import gymnasium
     import stable_baselines3
@@ -479,7 +478,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timesteps", type=int, help="override n_timesteps")
     p.add_argument("--n-envs", type=int, help="override n_envs")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a hyperparameter")
+    p.add_argument(
+        "--conf-file",
+        metavar="PATH",
+        help="own hyperparameter YAML keyed by env id, in the format of "
+        "agents/hyperparams/<algo>.yml (default: that file)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a hyperparameter (YAML 1.2 value; dotted keys for nested entries)",
+    )
     p.add_argument("--out", help="output folder (default runs/<algo>_<env>_s<seed>)")
     p.add_argument("--resume", help="checkpoint .zip to continue from")
     p.add_argument(
@@ -513,7 +523,15 @@ def overrides(items: Sequence[str] | None) -> list[tuple[str, Any]]:
         if "=" not in item:
             raise SystemExit(f"error: --set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        pairs.append((key, load_yaml(value)))
+        if not key or any(not part for part in key.split(".")):
+            raise SystemExit(f"error: --set {item!r}: the key is empty or has an empty part")
+        try:
+            pairs.append((key, load_yaml(value)))
+        except yaml.YAMLError as err:
+            problem = " ".join(str(err).split())
+            raise SystemExit(
+                f"error: --set {key}: {value!r} is not a YAML value ({problem})"
+            ) from None
     return pairs
 
 
@@ -539,6 +557,11 @@ def main(argv: list[str] | None = None) -> None:
         problem = None if value is None else out_of_range(option, value, low, high)
         if problem:
             p.error(problem)
+    if args.resume and (args.set or args.conf_file):
+        p.error(
+            "--set and --conf-file apply to a fresh run: a resumed run keeps its config.yml "
+            "(--timesteps, --eval-freq, --eval-episodes and --checkpoint-freq may change)"
+        )
     command = " ".join(["python -m agents.train", *(sys.argv[1:] if argv is None else argv)])
     settings = {
         k: v
@@ -550,6 +573,7 @@ def main(argv: list[str] | None = None) -> None:
         if v is not None
     }
     try:
+        pairs = overrides(args.set)
         resume: Path | None = None
         if args.resume:
             resume = Path(args.resume)
@@ -559,9 +583,11 @@ def main(argv: list[str] | None = None) -> None:
                 args.algo,
                 args.env,
                 args.seed,
-                overrides(args.set),
+                pairs,
                 timesteps=args.timesteps,
                 n_envs=args.n_envs,
+                hyperparams_file=Path(args.conf_file) if args.conf_file else None,
+                overrides_source="--set",
                 command=command,
                 **settings,
             )

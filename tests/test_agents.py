@@ -75,9 +75,16 @@ def test_resume_continues_the_step_count(tmp_path):
     out = run_train(tmp_path, "sac")
     checkpoint = out / "checkpoints" / "rl_model_1024_steps.zip"
     assert checkpoint.is_file()
+    before = dict(np.load(out / "eval" / "evaluations.npz"))
     train.main(["--resume", str(checkpoint), "--no-progress", "--eval-episodes", "2"])
     config = yaml.safe_load((out / "config.yml").read_text())
     assert config["timesteps"] == 2048  # continued from 1024, not restarted
+    # The evaluation log continues too, the error arrays row for row with the returns.
+    after = np.load(out / "eval" / "evaluations.npz")
+    assert list(after["timesteps"]) == [1024, 2048]
+    for key in ("results", "rmse", "max_error"):
+        assert after[key].shape == (2, 2) and np.all(np.isfinite(after[key]))
+        np.testing.assert_array_equal(after[key][0], before[key][0])
 
 
 def test_a_model_for_one_env_id_given_to_another_is_a_clear_error(tmp_path):
@@ -453,3 +460,149 @@ def test_a_model_of_another_algorithm_than_its_config_says_is_named(ppo_run, tmp
         f"exo-evaluate: error: model {str(model)!r} was saved by PPO, but {config} says "
         "algo: sac: the model's algorithm (PPO) differs from the config's (SAC)"
     )
+
+
+#: A tiny fresh run's command line (``--out`` added by the tests).
+TINY_RUN = ["--timesteps", "256", "--n-envs", "2", "--set", "n_steps=128", "--set"]
+TINY_RUN += ["batch_size=64", "--eval-freq", "256", "--eval-episodes", "1", "--no-progress"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["--set", "learning_rat=1e-3"],
+            "--set: unknown hyperparameter 'learning_rat' for ppo (did you mean "
+            "'learning_rate'?); allowed: batch_size, clip_range,",
+        ),
+        (
+            ["--set", "env_kwargs.residual_scal=0.5"],
+            "--set: env_kwargs.residual_scal: exo_env/BowdenForceResidual-v0 has no keyword "
+            "'residual_scal' (did you mean 'residual_scale'?); its keywords: params, randomize,",
+        ),
+        (
+            ["--set", "env_kwargs={randomise: true}"],
+            "--set: env_kwargs.randomise: exo_env/BowdenForceResidual-v0 has no keyword "
+            "'randomise' (did you mean 'randomize'?)",
+        ),
+        (
+            ["--set", "policy_kwargs.net_arc=[8]"],
+            "--set: policy_kwargs.net_arc: ppo's MlpPolicy has no keyword 'net_arc' (did you "
+            "mean 'net_arch'?); its keywords: net_arch,",
+        ),
+        (
+            ["--env", "exo_env/BowdenForce-v0", "--set", "env_kwargs.residual_scale=0.5"],
+            "--set: env_kwargs.residual_scale: 'residual_scale' is a keyword of the residual "
+            "environments, not of exo_env/BowdenForce-v0; its keywords: params,",
+        ),
+        (["--set", "seed=3"], "--set: seed is not a hyperparameter: it is set by the run's seed"),
+        (["--set", "critic_warmup=100"], "--set: critic_warmup applies to sac, td3 only"),
+        (["--set", "policy=MlpPolicyy"], "unknown policy 'MlpPolicyy' for ppo (did you mean"),
+        (["--algo", "sac", "--set", "n_epoch=3"], "unknown hyperparameter 'n_epoch' for sac"),
+        (["--env", "exo_env/BowdenForc-v0"], "did you mean 'exo_env/BowdenForce-v0'?"),
+        (["--set", "n_steps=[128"], "--set n_steps: '[128' is not a YAML value"),
+        (
+            ["--set", "env_kwargs.randomize=maybe"],
+            "hyperparams.env_kwargs: randomize must be a bool or a dict, got str",
+        ),
+    ],
+    ids=[
+        "algorithm-key",
+        "env-key",
+        "env-mapping",
+        "policy-key",
+        "env-group",
+        "set-by-training",
+        "other-algorithm",
+        "policy",
+        "sac",
+        "env-id",
+        "yaml",
+        "env-value",
+    ],
+)
+def test_a_bad_hyperparameter_is_a_usage_error_and_leaves_no_run_folder(
+    tmp_path, capsys, argv, message
+):
+    out = tmp_path / "run"
+    error = _usage_error(capsys, train.main, [*TINY_RUN, *argv, "--out", str(out)])
+    assert error.startswith("exo-train: error: ") and message in error, error
+    assert not out.exists()
+
+
+def test_the_training_function_checks_the_keys_of_a_config_it_is_given(tmp_path):
+    """Scripts build a TrainConfig by hand: train() refuses a misspelt key before the folder."""
+    config = train_config.TrainConfig.resolve("ppo", ENV, 0, timesteps=256, n_envs=2)
+    config.hyperparams["n_step"] = 128
+    with pytest.raises(train_config.ConfigError, match=r"'n_step' .*did you mean 'n_steps'"):
+        train.train(config, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def _conf_file(tmp_path, edit) -> str:
+    """The shipped ppo.yml as a user's own file, its residual entry changed by ``edit``."""
+    table = train_config.load_yaml((train_config.HYPERPARAMS / "ppo.yml").read_text())
+    edit(table[ENV])
+    path = tmp_path / "mine.yml"
+    path.write_text(yaml.safe_dump(table))
+    return str(path)
+
+
+def test_conf_file_is_used_instead_of_the_shipped_hyperparameters(tmp_path):
+    def edit(entry):
+        entry.update(gamma=0.9, n_epochs=2)
+        entry["env_kwargs"]["residual_scale"] = 0.3
+
+    path = _conf_file(tmp_path, edit)
+    out = tmp_path / "run"
+    train.main([*TINY_RUN, "--conf-file", path, "--set", "n_epochs=3", "--out", str(out)])
+    hyperparams = train_config.TrainConfig.load(out / "config.yml").hyperparams
+    assert (hyperparams["gamma"], hyperparams["n_epochs"]) == (0.9, 3)  # --set still overrides
+    assert hyperparams["env_kwargs"]["residual_scale"] == 0.3
+    assert hyperparams["n_steps"] == 128 and (out / "model.zip").is_file()
+
+
+def test_a_bad_conf_file_is_a_usage_error_naming_the_file(tmp_path, capsys):
+    out = tmp_path / "run"
+    missing = str(tmp_path / "absent.yml")
+    cases = [
+        (missing, f"hyperparameter file {missing!r} does not exist"),
+        (
+            _conf_file(tmp_path, lambda entry: entry.update(learnig_rate=1e-3)),
+            f"{str(tmp_path / 'mine.yml')!r} ({ENV}): unknown hyperparameter 'learnig_rate' for "
+            "ppo (did you mean 'learning_rate'?)",
+        ),
+    ]
+    other = tmp_path / "other.yml"
+    other.write_text("exo_env/BowdenForce-v0:\n  n_envs: 2\n")
+    cases.append((str(other), f"{str(other)!r} has no entry for env id {ENV!r}"))
+    broken = tmp_path / "broken.yml"
+    broken.write_text(f"{ENV}: [1\n")
+    cases.append((str(broken), f"hyperparameter file {str(broken)!r} is not valid YAML"))
+    for path, message in cases:
+        error = _usage_error(
+            capsys, train.main, [*TINY_RUN, "--conf-file", path, "--out", str(out)]
+        )
+        assert message in error, error
+        assert not out.exists()
+
+
+def test_validation_logs_force_rmse_and_max_error_beside_the_reward(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = tmp_path / "run"
+    argv = ["--timesteps", "512", "--n-envs", "2", "--set", "n_steps=128", "--set"]
+    argv += ["batch_size=64", "--eval-freq", "256", "--eval-episodes", "3", "--no-progress"]
+    train.main([*argv, "--out", str(out)])
+    data = np.load(out / "eval" / "evaluations.npz")
+    assert {"timesteps", "results", "ep_lengths", "rmse", "max_error"} <= set(data.files)
+    assert data["results"].shape == data["rmse"].shape == data["max_error"].shape == (2, 3)
+    assert np.all(data["rmse"] > 0) and np.all(data["max_error"] >= data["rmse"])
+    assert np.all(data["rmse"] < 100)  # newtons: a residual agent near its base controller
+    events = EventAccumulator(str(next((out / "tensorboard").iterdir())))
+    events.Reload()
+    for tag, key in (("eval/rmse_N", "rmse"), ("eval/max_error_N", "max_error")):
+        logged = events.Scalars(tag)
+        assert [e.step for e in logged] == list(data["timesteps"])
+        np.testing.assert_allclose([e.value for e in logged], data[key].mean(axis=1), rtol=1e-6)
+    assert len(events.Scalars("eval/mean_reward")) == 2
