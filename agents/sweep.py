@@ -30,6 +30,15 @@ A sweep file::
     eval_episodes: 8
     test_episodes: 64
 
+Before Ray starts, every configuration is resolved as its trials will resolve it: each key of
+``grid`` and ``search`` is checked as ``exo-train --set`` checks one (the algorithm's keywords,
+the project's, the environment's for ``env_kwargs.*``, the policy's for ``policy_kwargs.*``)
+and one environment is built per configuration (a search-space entry at its lower bound or
+first choice), so a misspelt key or a value the environment refuses is a usage error (exit
+status 2) naming the sweep file and the key, with the closest valid name. A sweep in which a
+trial failed exits with status 1 (the errors are in ``trials.csv``'s ``status`` column;
+``--resume`` reruns those trials), one with unfinished trials with status 130.
+
 Ray runs embedded by default (started and stopped by the command, with the machine's CPU
 count, no dashboard); ``--address`` joins an existing cluster, whose workers must see the
 output folder (a shared filesystem). A killed sweep resumes from Ray Tune's experiment state
@@ -43,6 +52,7 @@ import csv
 import itertools
 import json
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,9 +61,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.config import ALGORITHMS, load_yaml
+from agents.config import ALGORITHMS, SEED_LIMIT, load_yaml
 from agents.models import CONFIG_FILE, MODEL_FILE
 from exo_bench.metrics import format_ci, mean_ci
+from exo_env.seeds import TRAIN_SEED_STRIDE
 
 SEARCH_KINDS = ("uniform", "loguniform", "choice")
 
@@ -128,8 +139,19 @@ class Sweep:
         integer("eval_freq", self.eval_freq, 1)
         integer("eval_episodes", self.eval_episodes, 1)
         integer("test_episodes", self.test_episodes, 1)
+        for s in self.seeds:
+            if s >= SEED_LIMIT:
+                raise SweepError(
+                    f"{source}: seeds must be below {SEED_LIMIT}, got {s}: larger seeds would "
+                    "train on the validation and test episodes"
+                )
         if self.n_envs is not None:
             integer("n_envs", self.n_envs, 1)
+            if self.n_envs > TRAIN_SEED_STRIDE:
+                raise SweepError(
+                    f"{source}: n_envs must be at most {TRAIN_SEED_STRIDE}, got {self.n_envs}: "
+                    "a run's environments are seeded within its block of seeds"
+                )
         if not isinstance(self.grid, dict):
             raise SweepError(f"{source}: grid must map hyperparameters to lists of values")
         for k, v in self.grid.items():
@@ -159,6 +181,51 @@ class Sweep:
                 )
             if kind == "choice" and (not isinstance(args, list) or not args):
                 raise SweepError(f"{source}: search.{k}: choice takes a non-empty list")
+
+    def check_configurations(self, source: str) -> int:
+        """Every configuration (algorithm × environment × grid point) resolved as its trials
+        resolve it, each hyperparameter key of the grid and of the search space checked
+        (:func:`agents.config.check_hyperparams`) and one environment built per distinct set
+        of environment keywords (a search-space entry at its lower bound or first choice), so
+        that a misspelt key or a value the environment refuses is a :class:`SweepError` before
+        any trial starts; returns the number of configurations."""
+        from agents.config import (
+            ConfigError,
+            TrainConfig,
+            check_environment,
+            check_hyperparams,
+            set_dotted,
+        )
+
+        search = {}
+        for key, spec in self.search.items():
+            kind, args = next(iter(spec.items()))
+            search[key] = args[0]
+        built: set[str] = set()
+        count = 0
+        for algo, env_id, point in itertools.product(self.algos, self.env_ids, self.grid_points()):
+            count += 1
+            name = label(algo, env_id, {**point, **search})
+            try:
+                config = TrainConfig.resolve(
+                    algo, env_id, self.seeds[0], point, timesteps=self.timesteps,
+                    n_envs=self.n_envs, overrides_source=f"{source}: grid",
+                    eval_freq=self.eval_freq, eval_episodes=self.eval_episodes,
+                )  # fmt: skip
+                for key, value in search.items():
+                    set_dotted(config.hyperparams, key, value)
+                check_hyperparams(
+                    algo, env_id, config.hyperparams, f"{source}: search", search.items()
+                )
+                config.validate()
+                kwargs = config.env_kwargs
+                key = json.dumps([env_id, kwargs], sort_keys=True, default=repr)
+                if key not in built:
+                    check_environment(env_id, kwargs, f"{source}: configuration {name}")
+                    built.add(key)
+            except ConfigError as err:
+                raise SweepError(str(err)) from None
+        return count
 
     def grid_points(self) -> list[dict[str, Any]]:
         keys = list(self.grid)
@@ -388,10 +455,15 @@ def run_sweep(
     threads: int = 1,
     resume: bool = False,
     verbose: int = 1,
+    source: str | None = None,
 ) -> list[dict[str, Any]]:
+    """Runs ``sweep`` into ``out/<name>/`` and returns its result rows; every configuration is
+    checked first (:meth:`Sweep.check_configurations`, messages starting with ``source``,
+    by default the sweep's name), before Ray starts."""
     from exo_bench.harness import BenchError
     from exo_bench.preflight import ray_address
 
+    sweep.check_configurations(source or f"sweep {sweep.name!r}")
     if address:  # Ray's own connection attempts retry for minutes
         try:
             ray_address(address)
@@ -464,7 +536,8 @@ def main(argv: list[str] | None = None) -> None:
     try:
         sweep = Sweep.from_yaml(args.config)
         rows = run_sweep(sweep, args.out, args.address, args.cpus, args.cpus_per_trial,
-                         args.threads, args.resume, 0 if args.quiet else 1)  # fmt: skip
+                         args.threads, args.resume, 0 if args.quiet else 1,
+                         str(args.config))  # fmt: skip
     except SweepError as err:
         p.error(str(err))
     except ImportError as err:
@@ -472,9 +545,19 @@ def main(argv: list[str] | None = None) -> None:
     out = args.out / sweep.name
     print((out / "results.md").read_text())
     print(f"{len(rows)} configurations; tables in {out}/results.md, best models in {out}/best/")
+    failed = sum(r["failed"] for r in rows)
     unfinished = sum(r["unfinished"] for r in rows)
+    if failed:
+        print(
+            f"exo-sweep: {failed} trials failed (their errors are in the status column of "
+            f"{out}/trials.csv); rerun them with exo-sweep {args.config} --resume",
+            file=sys.stderr,
+        )
     if unfinished:
         print(f"{unfinished} trials unfinished: continue with exo-sweep {args.config} --resume")
+    if failed:
+        raise SystemExit(1)
+    if unfinished:
         raise SystemExit(130)
 
 

@@ -132,3 +132,66 @@ def test_an_unreachable_ray_address_is_a_usage_error_within_seconds(tmp_path):
         "(Connection refused)" in res.stderr
     )
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            {"grid": {"env_kwargs.residual_scal": [0.5]}},
+            "tiny.yml: grid: env_kwargs.residual_scal: exo_env/BowdenForceResidual-v0 has no "
+            "keyword 'residual_scal' (did you mean 'residual_scale'?)",
+        ),
+        (
+            {"grid": {"learning_rat": [1e-3]}},
+            "tiny.yml: grid: unknown hyperparameter 'learning_rat' for ppo (did you mean "
+            "'learning_rate'?)",
+        ),
+        (
+            {"search": {"n_epoch": {"choice": [2, 3]}}},
+            "tiny.yml: search: unknown hyperparameter 'n_epoch' for ppo (did you mean 'n_epochs'?)",
+        ),
+        (
+            {"algos": ["ppo", "sac"], "grid": {"n_epochs": [2]}},
+            "tiny.yml: grid: unknown hyperparameter 'n_epochs' for sac",
+        ),
+        (
+            {"grid": {"env_kwargs.residual_scale": [0.5, -1.0]}},
+            "tiny.yml: configuration ppo_BowdenForceResidual-v0_residual_scale=-1: env_kwargs: "
+            "residual_scale",
+        ),
+        ({"seeds": [0, 100000]}, "tiny.yml: seeds must be below 100000, got 100000"),
+    ],
+    ids=["env-key", "algorithm-key", "search-key", "one-algorithm", "env-value", "seed"],
+)
+def test_every_configuration_is_checked_before_ray_starts(tmp_path, capsys, change, message):
+    import ray
+    import yaml
+
+    config = tmp_path / "tiny.yml"
+    config.write_text(yaml.safe_dump({**TINY, **change}))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as info:
+        main([str(config), "--out", str(out), "--cpus", "1"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "Traceback" not in err
+    assert message in err.strip().splitlines()[-1], err
+    assert not out.exists() and not ray.is_initialized()
+
+
+def test_a_sweep_whose_trial_failed_exits_non_zero(tmp_path, capsys):
+    """A value that passes the checks but that the algorithm refuses (PPO's batch_size must
+    exceed 1) fails the trial: the table says so and the exit status is 1, not 0."""
+    import yaml
+
+    config = tmp_path / "tiny.yml"
+    sweep = {**TINY, "grid": {"n_steps": [128], "batch_size": [1]}, "timesteps": 256}
+    config.write_text(yaml.safe_dump(sweep))
+    with pytest.raises(SystemExit) as info:
+        main([str(config), "--out", str(tmp_path / "out"), "--cpus", "1", "--quiet"])
+    captured = capsys.readouterr()
+    assert info.value.code == 1
+    assert "1 trials failed" in captured.err and "--resume" in captured.err
+    assert "| 0 (1 failed) |" in captured.out
+    trials = list(csv.DictReader((tmp_path / "out" / "tiny" / "trials.csv").open()))
+    assert [t["status"].split(":")[0] for t in trials] == ["error"]
