@@ -145,6 +145,20 @@ def _bench(argv):
     main(argv)
 
 
+def _sweep_grid(grid: dict) -> Callable[[], None]:
+    """A sweep file's configurations checked as exo-sweep checks them before Ray starts."""
+
+    def check() -> None:
+        from agents.sweep import Sweep
+
+        sweep = {"name": "x", "algos": ["ppo"], "env_ids": ["exo_env/BowdenForceResidual-v0"]}
+        Sweep.from_dict(
+            {**sweep, "seeds": [0], "timesteps": 256, "grid": grid}
+        ).check_configurations("sweep.yml")
+
+    return check
+
+
 def _poisoned() -> None:
     env = BowdenForceEnv()
     env.reset(seed=0)
@@ -679,6 +693,39 @@ CASES = [
         _cli(_train, ["--threads", "0"]),
         SystemExit,
         r"--threads must be an integer of at least 1, got 0",
+    ),
+    Case(
+        "cli-train-set-key",
+        "command line",
+        "exo-train --set learning_rat=1e-3 --timesteps 256",
+        _cli(_train, ["--set", "learning_rat=1e-3", "--timesteps", "256"]),
+        SystemExit,
+        r"--set: unknown hyperparameter 'learning_rat' for ppo \(did you mean 'learning_rate'\?\)",
+    ),
+    Case(
+        "cli-train-env-key",
+        "command line",
+        "exo-train --set env_kwargs.residual_scal=0.5 --timesteps 256",
+        _cli(_train, ["--set", "env_kwargs.residual_scal=0.5", "--timesteps", "256"]),
+        SystemExit,
+        r"env_kwargs\.residual_scal: exo_env/BowdenForceResidual-v0 has no keyword "
+        r"'residual_scal' \(did you mean 'residual_scale'\?\)",
+    ),
+    Case(
+        "cli-train-conf-file",
+        "command line",
+        "exo-train --conf-file missing.yml --timesteps 256",
+        _cli(_train, ["--conf-file", "missing.yml", "--timesteps", "256"]),
+        SystemExit,
+        r"hyperparameter file 'missing\.yml' does not exist",
+    ),
+    Case(
+        "sweep-grid-key",
+        "command line",
+        "a sweep whose grid has env_kwargs.residual_scal",
+        _sweep_grid({"env_kwargs.residual_scal": [0.5]}),
+        ValueError,
+        r"sweep\.yml: grid: env_kwargs\.residual_scal: .* \(did you mean 'residual_scale'\?\)",
     ),
     Case(
         "cli-evaluate-episodes",
