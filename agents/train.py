@@ -9,8 +9,8 @@ file in that format (``--conf-file PATH``, as in rl-baselines3-zoo); ``--set key
 overrides one (the value parsed as YAML 1.2: ``1e-3`` is a number), a dotted key a nested entry
 (``env_kwargs.residual_scale=0.5``). Before anything is created every key is checked: against
 the keywords of the algorithm's stable-baselines3 class and the project's own (``n_envs``,
-``n_timesteps``, ``policy``, ``normalize``, ``zero_init_actor``, ``env_kwargs``, and
-``critic_warmup``, ``action_noise_std`` for the off-policy algorithms), an ``env_kwargs`` entry
+``n_timesteps``, ``policy``, ``normalize``, ``zero_init_actor``, ``env_kwargs``;
+``critic_warmup`` for SAC and TD3, ``action_noise_std`` for TD3), an ``env_kwargs`` entry
 against the environment's keywords (``exo_env.env_specs()``), a ``policy_kwargs`` entry against
 the policy's; a misspelt key, a missing file, or values the environments refuse are usage
 errors (exit status 2) that name the key or file and suggest the closest valid name, and no
@@ -472,7 +472,12 @@ def _versions() -> dict[str, str]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="exo-train", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="exo-train",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+    )
     p.add_argument("--algo", choices=tuple(ALGORITHMS), default="ppo")
     p.add_argument("--env", default="exo_env/BowdenForceResidual-v0", help="environment id")
     p.add_argument("--seed", type=int, default=0)
