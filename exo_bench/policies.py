@@ -7,6 +7,7 @@ and a batched ``predict`` as in stable-baselines3. Specs name where a policy com
 - ``sb3:PATH`` — a model zip saved by ``agents.train`` (its ``config.yml`` beside it names
   the algorithm, the environment id and its keywords);
 - ``pretrained:NAME`` — a shipped agent (``agents/pretrained/NAME/``);
+- ``rust:DIR`` — an agent exported by ``agents.export``, run in Rust (no torch needed);
 - ``python:FILE_OR_MODULE:ATTR`` — a user's policy: ``ATTR`` of a Python file
   (``python:my_ctl.py:MyPolicy``) or of an importable module (``python:pkg.ctl:MyPolicy``),
   a class with SB3's ``predict`` (built with no arguments, or with the environment), such an
@@ -43,7 +44,27 @@ REFERENCE_POLICY = "baseline:dob_ffpd"
 
 
 #: The schemes of a policy spec.
-SCHEMES = ("baseline", "sb3", "pretrained", "python")
+SCHEMES = ("baseline", "sb3", "pretrained", "python", "rust")
+
+
+def exported_policy(folder: str, spec: str) -> Policy:
+    """An agent exported by ``agents.export``, run in Rust without torch."""
+    from exo_env.learned import ExportedPolicy, ExportError
+
+    try:
+        exported = ExportedPolicy(folder)
+    except ExportError as err:
+        raise BenchError(f"policy spec {spec!r}: {err}") from None
+    return Policy(
+        label=Path(folder).name,
+        spec=spec,
+        env_id=exported.env_id,
+        env_kwargs=exported.env_kwargs,
+        predictor=exported,
+        kind=exported.kind,
+        info={"algo": exported.manifest["algo"], "path": folder, "runtime": "rust"},
+        check_env=exported.check_env,
+    )
 
 
 def python_object(arg: str, spec: str) -> Any:
@@ -89,7 +110,7 @@ def _spec_help() -> str:
     return (
         f"baseline:PRESET (PRESET one of {', '.join(PRESETS)}), sb3:PATH/TO/model.zip, or "
         f"pretrained:NAME (NAME one of {', '.join(pretrained_names()) or 'none shipped'}), "
-        "or python:FILE_OR_MODULE:ATTR, optionally preceded by LABEL="
+        "rust:EXPORT_DIR, or python:FILE_OR_MODULE:ATTR, optionally preceded by LABEL="
     )
 
 
@@ -119,6 +140,8 @@ def load_policy(spec: str, env_id: str | None = None) -> Policy:
             policy = Policy.from_model(load_model(Path(arg), source=text), text)
         elif scheme == "pretrained":
             policy = Policy.from_model(load_model(pretrained(arg)), text, label=arg)
+        elif scheme == "rust":
+            policy = exported_policy(arg, text)
         elif scheme == "python":
             obj = python_object(arg, spec)
             policy = user_policy(obj, arg.rpartition(":")[2], spec=text)
@@ -129,7 +152,7 @@ def load_policy(spec: str, env_id: str | None = None) -> Policy:
             )
     except ModelError as err:
         raise BenchError(str(err)) from None
-    if env_id is not None and scheme in ("sb3", "pretrained") and policy.env_id != env_id:
+    if env_id is not None and scheme in ("sb3", "pretrained", "rust") and policy.env_id != env_id:
         raise BenchError(f"{spec!r} was trained on {policy.env_id!r}, not on {env_id!r}")
     if label:
         policy.label = label

@@ -9,6 +9,7 @@ import numpy.typing as npt
 __all__ = [
     "RATED_SPEED",
     "BatchCore",
+    "MlpPolicy",
     "Controllers",
     "CoreEnv",
     "__version__",
@@ -110,6 +111,23 @@ def identify_velocity_loop(
     max_delay: float = 0.02,
     settle: float = 0.2,
 ) -> dict[str, float]: ...
+
+@final
+class MlpPolicy:
+    def __new__(
+        cls,
+        layers: Sequence[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], str]],
+        obs_mean: Sequence[float] | None = None,
+        obs_var: Sequence[float] | None = None,
+        epsilon: float = 1e-8,
+        clip_obs: float = 10.0,
+        squash: str = "clip",
+    ) -> MlpPolicy: ...
+    def predict(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+    @property
+    def inputs(self) -> int: ...
+    @property
+    def outputs(self) -> int: ...
 
 @final
 class BatchCore:

@@ -100,3 +100,32 @@ def test_a_learned_policy_without_torch_names_the_extra_to_install(core_venv, tm
     )
     assert out.returncode == 2, out.stderr
     assert "train" in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
+def test_an_exported_agent_runs_in_the_core_install(core_venv, tmp_path):
+    from agents import export
+
+    export.export("residual_ppo_adaptive", tmp_path / "export")
+    out = run(
+        core_venv,
+        "exo-bench",
+        "--policy",
+        f"rust:{tmp_path / 'export'}",
+        "--mu-theta",
+        "0.5",
+        "--stiffness",
+        "1e4",
+        "--references",
+        "knee",
+        "--seeds",
+        "1",
+        "--heldout",
+        "0",
+        "--out",
+        str(tmp_path / "bench"),
+        "--no-progress",
+        "--no-figures",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "export" in (tmp_path / "bench" / "report.md").read_text()

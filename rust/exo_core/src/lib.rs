@@ -24,6 +24,7 @@ pub mod env;
 pub mod error;
 pub mod identify;
 pub mod interrupt;
+pub mod learned;
 pub mod observation;
 pub mod options;
 pub mod params;

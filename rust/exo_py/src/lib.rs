@@ -25,6 +25,7 @@ mod batch;
 mod controllers;
 mod guard;
 mod interrupt;
+mod learned;
 #[cfg(feature = "testing")]
 mod stress;
 
@@ -459,6 +460,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     #[cfg(feature = "testing")]
     stress::register(m)?;
     m.add_class::<batch::BatchCore>()?;
+    m.add_class::<learned::MlpPolicy>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(rig_params, m)?)?;
     m.add_function(wrap_pyfunction!(rig_names, m)?)?;
