@@ -3,6 +3,9 @@
     python -m agents.export residual_ppo_adaptive --out exports/residual_ppo_adaptive
     python -m agents.export runs/my_run/model.zip --out exports/mine
 
+Every shipped agent has its export in ``agents/pretrained/<name>/export/`` (``rust:`` that
+folder runs it).
+
 Writes ``actor.safetensors`` (each layer's weight and bias, float32) and ``manifest.json``: the
 layers with their activations, how the output becomes the action, the observation
 normaliser's statistics (a run trained under ``VecNormalize``), the observation's names and
@@ -128,7 +131,7 @@ def export(source: str, out: Path) -> dict[str, Any]:
         "squash": squash,
         "action_clip": [-1.0, 1.0],
         "normalizer": None,
-        "source": str(path),
+        "source": f"pretrained:{source}" if source in pretrained_names() else str(source),
         "versions": {
             "exo-env": exo_env.__version__,
             "stable-baselines3": importlib.metadata.version("stable-baselines3"),

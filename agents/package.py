@@ -210,6 +210,10 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "and the project's loaders (`Model.check_env`, exo-bench, `agents.evaluate`) refuse an",
         "environment where it differs, naming the keyword and both values.",
         "",
+        f"Without torch, the export in `export/` runs in Rust: `exo-bench --policy "
+        f"rust:agents/pretrained/{name}/export`, or `exo_env.learned.ExportedPolicy` in Python "
+        "(`python -m agents.export` writes it).",
+        "",
         "## Training and evaluation",
         "",
         f"- **What**: {config.algo.upper()} on `{config.env_id}` "
@@ -221,7 +225,7 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "machine; hyperparameters in `config.yml`.",
         "- **Training data**: randomised episodes of the knee profile, every physical parameter "
         "drawn per episode from the training ranges of `docs/model.md`; training environment "
-        "`i` of seed `s` starts from seed `s·10⁴ + i`.",
+        f"`i` of seed `s` starts from seed {summary.get('training_seeds', '`s·10⁴ + i`')}.",
         "- **Model selection**: none beyond the run itself; the shipped seed is the one with the "
         "best final validation return (validation seeds from 10⁹).",
         f"- **Evaluation**: {episodes} held-out test episodes (seeds from 2·10⁹), the same "

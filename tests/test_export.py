@@ -87,3 +87,22 @@ def test_an_export_checks_the_environment_it_is_run_in(tmp_path):
         load_policy(f"rust:{tmp_path / 'e'}")
     with pytest.raises(BenchError, match="is not an export"):
         load_policy(f"rust:{tmp_path / 'nothing'}")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_shipped_exports_are_those_of_the_shipped_models(tmp_path, name):
+    import json
+    from pathlib import Path
+
+    from safetensors.numpy import load_file
+
+    shipped = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / name / "export"
+    exporter.export(name, tmp_path)
+    old, new = (json.loads((d / "manifest.json").read_text()) for d in (shipped, tmp_path))
+    old.pop("versions"), new.pop("versions")
+    assert old == new
+    a, b = (
+        load_file(str(shipped / "actor.safetensors")),
+        load_file(str(tmp_path / "actor.safetensors")),
+    )
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
