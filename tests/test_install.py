@@ -60,24 +60,18 @@ def test_the_core_install_has_no_torch_and_runs_the_environments(core_venv, tmp_
     assert out.stdout.strip() == "ok", out.stderr
 
 
+def bench(bin_dir: Path, policy: str, tmp_path: Path, heldout: int = 0):
+    """exo-bench in the core install: ``policy`` on a one-cell grid."""
+    grid = ["--mu-theta", "0.5", "--stiffness", "1e4", "--references", "knee", "--seeds", "1"]
+    args = ["--policy", policy, *grid, "--heldout", str(heldout), "--out", str(tmp_path / "bench")]
+    return run(bin_dir, "exo-bench", *args, "--no-progress", cwd=tmp_path)
+
+
 def test_the_core_install_benchmarks_and_evaluates_classical_policies(core_venv, tmp_path):
     for cli in ("exo-bench", "exo-evaluate", "exo-train", "exo-sweep"):
         out = run(core_venv, cli, "--help", cwd=tmp_path)
         assert out.returncode == 0, (cli, out.stderr)
-    grid = ["--mu-theta", "0.5", "--stiffness", "1e4", "--references", "knee", "--seeds", "1"]
-    out = run(
-        core_venv,
-        "exo-bench",
-        "--policy",
-        "baseline:pd",
-        *grid,
-        "--heldout",
-        "2",
-        "--out",
-        str(tmp_path / "bench"),
-        "--no-progress",
-        cwd=tmp_path,
-    )
+    out = bench(core_venv, "baseline:pd", tmp_path, heldout=2)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "bench" / "report.md").exists()
     out = run(core_venv, "exo-evaluate", "baseline:pd", "--episodes", "2", cwd=tmp_path)
@@ -85,19 +79,7 @@ def test_the_core_install_benchmarks_and_evaluates_classical_policies(core_venv,
 
 
 def test_a_learned_policy_without_torch_names_the_extra_to_install(core_venv, tmp_path):
-    out = run(
-        core_venv,
-        "exo-bench",
-        "--policy",
-        "pretrained:residual_ppo",
-        "--seeds",
-        "1",
-        "--heldout",
-        "0",
-        "--out",
-        str(tmp_path / "bench"),
-        cwd=tmp_path,
-    )
+    out = bench(core_venv, "pretrained:residual_ppo", tmp_path)
     assert out.returncode == 2, out.stderr
     assert "train" in out.stderr and "Traceback" not in out.stderr, out.stderr
 
@@ -106,26 +88,6 @@ def test_an_exported_agent_runs_in_the_core_install(core_venv, tmp_path):
     from agents import export
 
     export.export("residual_ppo_adaptive", tmp_path / "export")
-    out = run(
-        core_venv,
-        "exo-bench",
-        "--policy",
-        f"rust:{tmp_path / 'export'}",
-        "--mu-theta",
-        "0.5",
-        "--stiffness",
-        "1e4",
-        "--references",
-        "knee",
-        "--seeds",
-        "1",
-        "--heldout",
-        "0",
-        "--out",
-        str(tmp_path / "bench"),
-        "--no-progress",
-        "--no-figures",
-        cwd=tmp_path,
-    )
+    out = bench(core_venv, f"rust:{tmp_path / 'export'}", tmp_path)
     assert out.returncode == 0, out.stderr
     assert "export" in (tmp_path / "bench" / "report.md").read_text()
