@@ -2,11 +2,13 @@
 //! (PPO's mean action, SAC's squashed mean, TD3's actor), exported by `agents.export`, run
 //! without Python or torch.
 //!
-//! The forward pass follows torch's float32 network: each layer's sums are accumulated in
-//! float64 and rounded to float32, as are the activations, so the actions agree with torch's
-//! to about one float32 rounding per layer. Observations are normalised first as SB3's
-//! `VecNormalize` does (float64, clipped), then rounded to float32, as SB3 hands them to torch.
-//! Nothing is allocated per call once the scratch rows have grown to the widest layer.
+//! The forward pass is torch's float32 network: a batch of observations goes through each layer
+//! as one float32 matrix product (nalgebra's, blocked and vectorised like a BLAS), so the
+//! actions agree with torch's to a few float32 roundings. Observations are normalised first as
+//! SB3's `VecNormalize` does (float64, clipped), then rounded to float32, as SB3 hands them to
+//! torch. Nothing is allocated per call while the batch size stays the same.
+
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 
@@ -43,12 +45,11 @@ impl Activation {
     }
 }
 
-/// A dense layer `y = act(W x + b)`, `W` row-major (`outputs × inputs`).
+/// A dense layer `y = act(W x + b)`.
 #[derive(Debug, Clone)]
 pub struct Layer {
-    weight: Vec<f32>,
-    bias: Vec<f32>,
-    inputs: usize,
+    weight: DMatrix<f32>,
+    bias: DVector<f32>,
     activation: Activation,
 }
 
@@ -77,47 +78,29 @@ impl Layer {
             ));
         }
         Ok(Self {
-            weight,
-            bias,
-            inputs,
+            weight: DMatrix::from_row_slice(bias.len(), inputs, &weight),
+            bias: DVector::from_vec(bias),
             activation,
         })
     }
 
+    fn inputs(&self) -> usize {
+        self.weight.ncols()
+    }
+
     fn outputs(&self) -> usize {
-        self.bias.len()
+        self.weight.nrows()
     }
 
-    fn forward(&self, x: &[f32], y: &mut [f32]) {
-        for (o, (row, b)) in self
-            .weight
-            .chunks_exact(self.inputs)
-            .zip(&self.bias)
-            .enumerate()
-        {
-            y[o] = self.activation.apply((dot(row, x) + f64::from(*b)) as f32);
+    /// `y = act(W x + b)` for every column of `x`.
+    fn forward(&self, x: &DMatrix<f32>, y: &mut DMatrix<f32>) {
+        y.gemm(1.0, &self.weight, x, 0.0);
+        for mut column in y.column_iter_mut() {
+            for (v, b) in column.iter_mut().zip(self.bias.iter()) {
+                *v = self.activation.apply(*v + b);
+            }
         }
     }
-}
-
-/// `Σ w·x` in float64, over eight independent sums (which the compiler vectorises).
-#[inline]
-fn dot(w: &[f32], x: &[f32]) -> f64 {
-    const LANES: usize = 8;
-    let mut acc = [0.0f64; LANES];
-    let (wc, xc) = (w.chunks_exact(LANES), x.chunks_exact(LANES));
-    let (wr, xr) = (wc.remainder(), xc.remainder());
-    for (a, b) in wc.zip(xc) {
-        for k in 0..LANES {
-            acc[k] += f64::from(a[k]) * f64::from(b[k]);
-        }
-    }
-    let tail: f64 = wr
-        .iter()
-        .zip(xr)
-        .map(|(&a, &b)| f64::from(a) * f64::from(b))
-        .sum();
-    acc.iter().sum::<f64>() + tail
 }
 
 /// SB3's `VecNormalize` of observations: `clip((obs − mean)/√(var + ε), ±clip)`.
@@ -171,8 +154,9 @@ pub struct Mlp {
     layers: Vec<Layer>,
     normalizer: Option<Normalizer>,
     squash: Squash,
-    a: Vec<f32>,
-    b: Vec<f32>,
+    /// The batch's observations (one per column) and each layer's outputs, kept between calls.
+    input: DMatrix<f32>,
+    outputs: Vec<DMatrix<f32>>,
 }
 
 impl Mlp {
@@ -182,80 +166,51 @@ impl Mlp {
             return Err(Error::invalid("layers", "needs at least one layer"));
         };
         for (i, pair) in layers.windows(2).enumerate() {
-            if pair[1].inputs != pair[0].outputs() {
+            if pair[1].inputs() != pair[0].outputs() {
                 return Err(Error::invalid(
                     format!("layers[{}]", i + 1),
                     format!(
                         "takes {} inputs but layers[{i}] gives {}",
-                        pair[1].inputs,
+                        pair[1].inputs(),
                         pair[0].outputs()
                     ),
                 ));
             }
         }
         if let Some(n) = &normalizer {
-            if n.mean.len() != first.inputs {
+            if n.mean.len() != first.inputs() {
                 return Err(Error::invalid(
                     "normalizer",
                     format!(
                         "normalises {} entries but the network takes {}",
                         n.mean.len(),
-                        first.inputs
+                        first.inputs()
                     ),
                 ));
             }
         }
-        let width = layers
+        let input = DMatrix::zeros(first.inputs(), 0);
+        let outputs = layers
             .iter()
-            .map(Layer::outputs)
-            .chain([first.inputs])
-            .max()
-            .unwrap_or(1);
+            .map(|l| DMatrix::zeros(l.outputs(), 0))
+            .collect();
         Ok(Self {
             layers,
             normalizer,
             squash,
-            a: vec![0.0; width],
-            b: vec![0.0; width],
+            input,
+            outputs,
         })
     }
 
     /// Observation length.
     pub fn inputs(&self) -> usize {
-        self.layers[0].inputs
+        self.layers[0].inputs()
     }
 
     /// Action length.
     pub fn outputs(&self) -> usize {
         self.layers[self.layers.len() - 1].outputs()
-    }
-
-    /// The actions of one observation (lengths checked by the caller).
-    pub fn act(&mut self, obs: &[f32], action: &mut [f32]) {
-        let n = self.inputs();
-        match &self.normalizer {
-            Some(norm) => {
-                for (k, &o) in obs[..n].iter().enumerate() {
-                    let z = (f64::from(o) - norm.mean[k]) / norm.scale[k];
-                    self.a[k] = z.clamp(-norm.clip, norm.clip) as f32;
-                }
-            }
-            None => self.a[..n].copy_from_slice(&obs[..n]),
-        }
-        let (mut x, mut y) = (&mut self.a, &mut self.b);
-        let mut width = n;
-        for layer in &self.layers {
-            layer.forward(&x[..width], &mut y[..layer.outputs()]);
-            width = layer.outputs();
-            std::mem::swap(&mut x, &mut y);
-        }
-        for (out, &v) in action.iter_mut().zip(&x[..width]) {
-            let v = match self.squash {
-                Squash::Clip => v,
-                Squash::Tanh => v.tanh(),
-            };
-            *out = v.clamp(-1.0, 1.0);
-        }
     }
 
     /// The actions of a batch of observations (`obs`: rows of [`Mlp::inputs`], `actions`: rows
@@ -272,8 +227,38 @@ impl Mlp {
                 ),
             ));
         }
-        for (row, out) in obs.chunks_exact(n).zip(actions.chunks_exact_mut(m)) {
-            self.act(row, out);
+        let rows = obs.len() / n;
+        if self.input.ncols() != rows {
+            self.input = DMatrix::zeros(n, rows);
+            for (out, layer) in self.outputs.iter_mut().zip(&self.layers) {
+                *out = DMatrix::zeros(layer.outputs(), rows);
+            }
+        }
+        // A row of observations is a column of the (column-major) input.
+        let input = self.input.as_mut_slice();
+        match &self.normalizer {
+            Some(norm) => {
+                for (k, (x, &o)) in input.iter_mut().zip(obs).enumerate() {
+                    let j = k % n;
+                    let z = (f64::from(o) - norm.mean[j]) / norm.scale[j];
+                    *x = z.clamp(-norm.clip, norm.clip) as f32;
+                }
+            }
+            None => input.copy_from_slice(obs),
+        }
+        for i in 0..self.layers.len() {
+            let (before, rest) = self.outputs.split_at_mut(i);
+            let x = before.last().unwrap_or(&self.input);
+            self.layers[i].forward(x, &mut rest[0]);
+        }
+        // The last output's columns are the rows of the actions.
+        let last = self.outputs[self.outputs.len() - 1].as_slice();
+        for (out, &v) in actions.iter_mut().zip(last) {
+            let v = match self.squash {
+                Squash::Clip => v,
+                Squash::Tanh => v.tanh(),
+            };
+            *out = v.clamp(-1.0, 1.0);
         }
         Ok(())
     }
@@ -293,12 +278,13 @@ mod tests {
         );
         let out = Layer::new(vec![2.0, 3.0], 2, vec![0.1], Activation::Identity);
         let mut mlp = Mlp::new(vec![hidden.unwrap(), out.unwrap()], None, Squash::Clip).unwrap();
-        let mut a = [0.0];
-        mlp.act(&[0.2, 0.1], &mut a);
-        // relu(0.2) = 0.2, relu(-0.1 + 0.5) = 0.4: 2·0.2 + 3·0.4 + 0.1 = 1.7, clipped to 1.
+        let mut a = [0.0; 2];
+        mlp.act_batch(&[0.2, 0.1, 0.05, 0.45], &mut a).unwrap();
+        // relu(0.2) = 0.2, relu(-0.1 + 0.5) = 0.4: 2·0.2 + 3·0.4 + 0.1 = 1.7, clipped to 1;
+        // relu(0.05) = 0.05, relu(-0.45 + 0.5) = 0.05: 0.1 + 0.15 + 0.1.
         assert_eq!(a[0], 1.0);
-        mlp.act(&[0.05, 0.45], &mut a);
-        assert!((a[0] - (0.1 + 0.1 + 0.15)).abs() < 1e-6);
+        assert!((a[1] - (0.1 + 0.15 + 0.1)).abs() < 1e-6);
+        assert!(mlp.act_batch(&[0.0; 3], &mut a).is_err());
     }
 
     #[test]
