@@ -212,7 +212,7 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "",
         f"Without torch, the export in `export/` runs in Rust: `exo-bench --policy "
         f"rust:agents/pretrained/{name}/export`, or `exo_env.learned.ExportedPolicy` in Python "
-        "(`python -m agents.export` writes it).",
+        "(`python -m agents.export` writes it; [docs/deployment.md](../../../docs/deployment.md)).",
         "",
         "## Training and evaluation",
         "",
