@@ -198,3 +198,54 @@ class StopOnSignal(BaseCallback):
 
     def _on_step(self) -> bool:
         return self.received is None
+
+
+def checkpoint_steps(path: Path) -> int:
+    """The step count in a checkpoint's name (``rl_model_<steps>_steps.zip``)."""
+    parts = path.stem.split("_")
+    if len(parts) < 4 or parts[-1] != "steps" or not parts[-2].isdigit():
+        raise SystemExit(
+            f"error: {str(path)!r} is not a checkpoint (expected rl_model_<steps>_steps.zip)"
+        )
+    return int(parts[-2])
+
+
+def load_checkpoint(cls, path: Path, env, normalize: bool):
+    """The model of checkpoint ``path`` on ``env`` with its replay buffer and normaliser;
+    ``SystemExit`` with a clear message for a missing, truncated or foreign file."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.config import ALGORITHMS
+    from agents.models import CONFIG_FILE, ModelError, check_algorithm
+
+    if not path.is_file():
+        raise SystemExit(f"error: checkpoint {str(path)!r} does not exist")
+    steps = checkpoint_steps(path)
+    side = checkpoint_paths(path.parent, steps)
+    algo = next(k for k, name in ALGORITHMS.items() if name == cls.__name__)
+    try:
+        check_algorithm(path, algo, repr(str(path.parent.parent / CONFIG_FILE)), "checkpoint")
+    except ModelError as err:
+        raise SystemExit(f"error: {err}") from None
+    try:
+        if normalize:
+            if not side["vecnormalize"].is_file():
+                raise SystemExit(
+                    f"error: {str(side['vecnormalize'])!r} is missing for {str(path)!r}"
+                )
+            env = VecNormalize.load(str(side["vecnormalize"]), env.venv)
+        model = cls.load(path, env=env, device="cpu")
+        if hasattr(model, "load_replay_buffer"):
+            if not side["replay_buffer"].is_file():
+                raise SystemExit(
+                    f"error: {str(side['replay_buffer'])!r} is missing for {str(path)!r}"
+                )
+            model.load_replay_buffer(side["replay_buffer"])
+    except SystemExit:
+        raise
+    except Exception as err:  # a truncated or foreign file: zipfile, pickle or torch errors
+        raise SystemExit(
+            f"error: cannot resume from {str(path)!r}: the checkpoint is truncated or corrupt "
+            f"({type(err).__name__}: {err})"
+        ) from None
+    return model

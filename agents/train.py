@@ -72,9 +72,7 @@ from agents.models import (
     CONFIG_FILE,
     MODEL_FILE,
     NORMALIZER_FILE,
-    ModelError,
     algorithm_class,
-    check_algorithm,
 )
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
@@ -212,6 +210,8 @@ def train(
         AtomicCheckpoint,
         StopOnSignal,
         atomic_write,
+        checkpoint_steps,
+        load_checkpoint,
         remove_partial_files,
         save_checkpoint,
     )
@@ -378,6 +378,8 @@ def resume_config(
     """The saved config of the run ``checkpoint`` belongs to and that run's folder, to continue
     it: ``timesteps`` sets a new total, the other settings replace the saved ones where given,
     and ``command`` is listed under ``resumed_with`` (the run keeps its own command)."""
+    from agents.checkpoints import checkpoint_steps
+
     out = checkpoint.parent.parent
     if not checkpoint.is_file():
         raise SystemExit(f"error: checkpoint {str(checkpoint)!r} does not exist")
@@ -402,56 +404,6 @@ def signal_name(signum: int) -> str:
     import signal
 
     return signal.Signals(signum).name
-
-
-def checkpoint_steps(path: Path) -> int:
-    """The step count in a checkpoint's name (``rl_model_<steps>_steps.zip``)."""
-    parts = path.stem.split("_")
-    if len(parts) < 4 or parts[-1] != "steps" or not parts[-2].isdigit():
-        raise SystemExit(
-            f"error: {str(path)!r} is not a checkpoint (expected rl_model_<steps>_steps.zip)"
-        )
-    return int(parts[-2])
-
-
-def load_checkpoint(cls, path: Path, env, normalize: bool):
-    """The model of checkpoint ``path`` on ``env`` with its replay buffer and normaliser;
-    ``SystemExit`` with a clear message for a missing, truncated or foreign file."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.checkpoints import checkpoint_paths
-
-    if not path.is_file():
-        raise SystemExit(f"error: checkpoint {str(path)!r} does not exist")
-    steps = checkpoint_steps(path)
-    side = checkpoint_paths(path.parent, steps)
-    algo = next(k for k, name in ALGORITHMS.items() if name == cls.__name__)
-    try:
-        check_algorithm(path, algo, repr(str(path.parent.parent / CONFIG_FILE)), "checkpoint")
-    except ModelError as err:
-        raise SystemExit(f"error: {err}") from None
-    try:
-        if normalize:
-            if not side["vecnormalize"].is_file():
-                raise SystemExit(
-                    f"error: {str(side['vecnormalize'])!r} is missing for {str(path)!r}"
-                )
-            env = VecNormalize.load(str(side["vecnormalize"]), env.venv)
-        model = cls.load(path, env=env, device="cpu")
-        if hasattr(model, "load_replay_buffer"):
-            if not side["replay_buffer"].is_file():
-                raise SystemExit(
-                    f"error: {str(side['replay_buffer'])!r} is missing for {str(path)!r}"
-                )
-            model.load_replay_buffer(side["replay_buffer"])
-    except SystemExit:
-        raise
-    except Exception as err:  # a truncated or foreign file: zipfile, pickle or torch errors
-        raise SystemExit(
-            f"error: cannot resume from {str(path)!r}: the checkpoint is truncated or corrupt "
-            f"({type(err).__name__}: {err})"
-        ) from None
-    return model
 
 
 def _versions() -> dict[str, str]:
