@@ -371,3 +371,30 @@ def test_a_large_batch_reset_stops_at_ctrl_c_and_asks_for_a_new_reset():
     assert first == "KeyboardInterrupt" and float(late) < 0.2, out.stdout + out.stderr
     # The step after it is refused: no environment runs a half-reset batch's episode.
     assert lines[1].split()[0] == "RuntimeError", out.stdout
+
+
+def test_a_large_batch_step_stops_at_ctrl_c_and_asks_for_a_reset():
+    setup = """
+    n = 200_000
+    template = c.CoreEnv()
+    batch = c.BatchCore(n, template)
+    obs = np.zeros((n, template.observation_dim), np.float32)
+    batch.reset(obs, seed=0)
+    out = (obs, np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), obs.copy())
+    def steps_then_step():
+        start.append(time.monotonic())
+        try:
+            for _ in range(1000):
+                batch.step(np.zeros(n), *out)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt", round(time.monotonic() - sent[0], 3))
+        batch.step(np.zeros(n), *out)
+    start = []
+    """
+    code = CHILD.format(setup=textwrap.dedent(setup), call="steps_then_step()", delay=2.0)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    lines = out.stdout.splitlines()
+    first, late = lines[0].split()
+    assert first == "KeyboardInterrupt" and float(late) < 0.2, out.stdout + out.stderr
+    # Some environments had stepped and others not: the batch asks for a reset.
+    assert lines[1].split()[0] == "RuntimeError", out.stdout

@@ -249,7 +249,8 @@ impl BatchEnv {
     /// Steps every environment with its action (fraction of the rated speed, in [−1, 1]).
     ///
     /// Every action is checked before any environment moves: a NaN, infinite or out-of-range
-    /// action is an error naming its index, and the batch is left unchanged.
+    /// action is an error naming its index, and the batch is left unchanged. A step stopped
+    /// half-way (Ctrl-C, see [`crate::interrupt`]) leaves every environment waiting for a reset.
     pub fn step(&mut self, actions: &[f64], out: StepBuffers<'_>) -> Result<()> {
         let n = self.envs.len();
         self.check("actions", actions.len(), n)?;
@@ -294,19 +295,23 @@ impl BatchEnv {
             Rows::new(out.truncated, n)?,
             Rows::new(out.final_obs, n)?,
         );
-        crate::interrupt::held(|| {
-            for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
-                let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) =
-                    chunk;
-                let group = Group {
-                    envs,
-                    final_infos,
-                    infos,
-                    actions: &actions[rows],
-                };
-                step_group(group, obs, rewards, terminated, truncated, final_obs, dim)
-            })
-        })
+        let out = for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
+            crate::interrupt::check()?;
+            let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) = chunk;
+            let group = Group {
+                envs,
+                final_infos,
+                infos,
+                actions: &actions[rows],
+            };
+            step_group(group, obs, rewards, terminated, truncated, final_obs, dim)
+        });
+        if out.is_err() {
+            // A step cut short (Ctrl-C in a large batch) has moved some environments and not
+            // others: none of them goes on from that, every one waits for the next reset.
+            self.envs.iter_mut().for_each(ForceEnv::abandon);
+        }
+        out
     }
 }
 

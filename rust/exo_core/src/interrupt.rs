@@ -1,7 +1,7 @@
 //! Cooperative interruption of long calls.
 //!
-//! The core's long loops (identification, pre-tensioning, rollouts, the stress run) call
-//! [`Poll::check`] every iteration. Every [`INTERVAL`] of wall-clock time it asks the hook the
+//! The core's long loops (identification, pre-tensioning, rollouts, a batch's resets and steps)
+//! call [`Poll::check`] (or [`check`]) every iteration. Every [`INTERVAL`] of wall-clock time it asks the hook the
 //! embedding program installed with [`set_hook`] whether the call should stop (the Python
 //! bindings install one that runs Python's pending signal handlers, so that Ctrl-C lands within
 //! a fraction of a second); without a hook nothing is ever interrupted. An interrupted call
@@ -20,19 +20,6 @@ pub const INTERVAL: Duration = Duration::from_millis(20);
 const STRIDE: u32 = 64;
 
 static HOOK: OnceLock<fn() -> bool> = OnceLock::new();
-
-thread_local! {
-    static HELD: Cell<bool> = const { Cell::new(false) };
-}
-
-/// Runs `f` with interruption held on this thread: a batch step, whose environments must all
-/// advance or none, is never stopped half-way (its length is bounded by the batch size).
-pub fn held<T>(f: impl FnOnce() -> T) -> T {
-    let before = HELD.with(|h| h.replace(true));
-    let out = f();
-    HELD.with(|h| h.set(before));
-    out
-}
 
 /// Installs the hook (once per process; later calls are ignored). It returns `true` when the
 /// running call should stop.
@@ -107,9 +94,6 @@ impl Poll {
             return Ok(());
         }
         self.next = now + INTERVAL;
-        if HELD.with(Cell::get) {
-            return Ok(());
-        }
         match HOOK.get() {
             Some(hook) if hook() => Err(Error::Interrupted),
             _ => Ok(()),
