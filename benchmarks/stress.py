@@ -57,7 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100_000)
     p.add_argument("--episode-seconds", type=float, default=1.5)
     p.add_argument("--long-steps", type=int, default=10_000_000)
-    p.add_argument("--chunk", type=int, default=2000, help="episodes per call into the core")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=200,
+        help="episodes per call into the core (Ctrl-C lands between calls, each about 0.2 s)",
+    )
     p.add_argument("--out", type=Path, default=Path("results/stress"))
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)

@@ -398,3 +398,9 @@ def test_a_large_batch_step_stops_at_ctrl_c_and_asks_for_a_reset():
     assert first == "KeyboardInterrupt" and float(late) < 0.2, out.stdout + out.stderr
     # Some environments had stepped and others not: the batch asks for a reset.
     assert lines[1].split()[0] == "RuntimeError", out.stdout
+
+
+def test_the_long_stress_run_stops_at_ctrl_c():
+    kind, late = interrupted("", "c.stress_long(10_000_000)")
+    assert kind == "KeyboardInterrupt"
+    assert late < 0.2

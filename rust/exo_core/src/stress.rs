@@ -285,6 +285,8 @@ pub struct LongReport {
     pub hold_steps: u64,
     pub max_force: f64,
     pub min_energy_margin: f64,
+    /// The run was stopped by the interrupt hook (see [`crate::interrupt`]) after `steps`.
+    pub interrupted: bool,
 }
 
 /// Control steps a stop is given to settle before the drift is measured (1 s).
@@ -314,7 +316,12 @@ pub fn long_episode(steps: u64, hold_steps: u64, seed: u64) -> LongReport {
             .map_err(|e| (0, e.to_string()))?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut action = 0.0;
+        let mut poll = crate::interrupt::Poll::new();
         for k in 0..steps {
+            if poll.check().is_err() {
+                report.interrupted = true;
+                break;
+            }
             if k >= hold_from {
                 action = 0.0;
             } else if k.is_multiple_of(20) {

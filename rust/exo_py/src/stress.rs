@@ -56,6 +56,9 @@ fn stress_long<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     check_range("steps", steps as f64, 1.0, 1e8).map_err(to_py)?;
     let r = py.detach(|| stress::long_episode(steps, hold_steps, seed));
+    if r.interrupted {
+        return Err(crate::interrupt::take());
+    }
     let d = PyDict::new(py);
     d.set_item("steps", r.steps)?;
     match &r.failure {
