@@ -39,10 +39,38 @@ impl Activation {
     fn apply(self, x: f32) -> f32 {
         match self {
             Self::Identity => x,
-            Self::Tanh => x.tanh(),
+            Self::Tanh => tanh(x),
             Self::Relu => x.max(0.0),
         }
     }
+}
+
+/// `tanh` in float32 as a rational function (Eigen's, the one TensorFlow's CPU kernels use):
+/// within 4·10⁻⁷ of the exact value everywhere, branch-free, so that a layer's activations
+/// vectorise.
+#[inline]
+fn tanh(x: f32) -> f32 {
+    const A: [f32; 7] = [
+        4.893_524_6e-3,
+        6.372_619e-4,
+        1.485_722_4e-5,
+        5.122_297e-8,
+        -8.604_672e-11,
+        2.000_188e-13,
+        -2.760_768_5e-16,
+    ];
+    const B: [f32; 4] = [4.893_525e-3, 2.268_434_6e-3, 1.185_347e-4, 1.198_258_4e-6];
+    let x = x.clamp(-7.905_311, 7.905_311);
+    let x2 = x * x;
+    let mut p = A[6];
+    for &a in A[..6].iter().rev() {
+        p = x2 * p + a;
+    }
+    let mut q = B[3];
+    for &b in B[..3].iter().rev() {
+        q = x2 * q + b;
+    }
+    x * p / q
 }
 
 /// A dense layer `y = act(W x + b)`.
@@ -256,7 +284,7 @@ impl Mlp {
         for (out, &v) in actions.iter_mut().zip(last) {
             let v = match self.squash {
                 Squash::Clip => v,
-                Squash::Tanh => v.tanh(),
+                Squash::Tanh => tanh(v),
             };
             *out = v.clamp(-1.0, 1.0);
         }
@@ -285,6 +313,15 @@ mod tests {
         assert_eq!(a[0], 1.0);
         assert!((a[1] - (0.1 + 0.15 + 0.1)).abs() < 1e-6);
         assert!(mlp.act_batch(&[0.0; 3], &mut a).is_err());
+    }
+
+    #[test]
+    fn the_rational_tanh_is_within_4e_7_of_the_exact_one() {
+        for i in -120_000..=120_000 {
+            let x = i as f64 * 1e-4;
+            let err = (f64::from(tanh(x as f32)) - x.tanh()).abs();
+            assert!(err < 4e-7, "tanh({x}) is off by {err}");
+        }
     }
 
     #[test]
