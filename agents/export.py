@@ -12,7 +12,9 @@ normaliser's statistics (a run trained under ``VecNormalize``), the observation'
 scales, the environment id and every keyword the agent was trained with (so the base preset
 and its settings, the residual scale and the action repeat), and the versions. The export runs
 in ``exo-bench`` and ``agents.evaluate`` as the policy spec ``rust:DIR``
-(:func:`load_export`), in Rust, without torch.
+(``exo_env.learned.ExportedPolicy``), in Rust, without torch. With ``--onnx`` the same actor is
+also written as ``actor.onnx`` (input ``obs``, output ``action``, the normaliser, squash and
+clip inside the graph) for other runtimes.
 
 Exported: PPO's Gaussian mean (clipped to the action range), SAC's squashed mean and TD3's
 actor, of an ``MlpPolicy`` with a flatten feature extractor and Tanh, ReLU or no activations;
@@ -32,6 +34,7 @@ from agents.models import ModelError, load_model, pretrained, pretrained_names
 
 MANIFEST = "manifest.json"
 WEIGHTS = "actor.safetensors"
+ONNX = "actor.onnx"
 FORMAT = 1
 
 #: torch activation classes an export may hold, by their manifest name.
@@ -89,9 +92,9 @@ def actor_layers(model: Any, algo: str) -> tuple[list[tuple[Any, str]], str]:
     raise ExportError(f"cannot export a {algo} model: ppo, sac or td3")
 
 
-def export(source: str, out: Path) -> dict[str, Any]:
-    """Exports the model at ``source`` (a ``.zip`` or a shipped agent's name) into ``out``;
-    returns the manifest."""
+def export(source: str, out: Path, onnx: bool = False) -> dict[str, Any]:
+    """Exports the model at ``source`` (a ``.zip`` or a shipped agent's name) into ``out``
+    (with ``onnx`` also as ``actor.onnx``); returns the manifest."""
     import importlib.metadata
 
     import gymnasium as gym
@@ -148,8 +151,61 @@ def export(source: str, out: Path) -> dict[str, Any]:
         }
     out.mkdir(parents=True, exist_ok=True)
     save_file(tensors, str(out / WEIGHTS))
+    if onnx:
+        write_onnx(layers, squash, manifest["normalizer"], out / ONNX)
+        manifest["onnx"] = ONNX
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     return manifest
+
+
+def write_onnx(
+    layers: list[tuple[Any, str]], squash: str, normalizer: dict[str, Any] | None, path: Path
+) -> None:
+    """The same actor as an ONNX graph ``obs (batch, n) float32 -> action (batch, m)``: the
+    normaliser in float64 as SB3's, the layers, the squash and the clip."""
+    import warnings
+
+    import torch
+
+    activations = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "identity": torch.nn.Identity}
+
+    class Actor(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            modules: list[torch.nn.Module] = []
+            for linear, activation in layers:
+                copy = torch.nn.Linear(linear.in_features, linear.out_features)
+                copy.load_state_dict(linear.state_dict())
+                modules += [copy, activations[activation]()]
+            self.net = torch.nn.Sequential(*modules)
+            self.normalize = normalizer is not None
+            if normalizer is not None:
+                scale = np.sqrt(np.asarray(normalizer["var"]) + normalizer["epsilon"])
+                self.register_buffer("mean", torch.tensor(normalizer["mean"], dtype=torch.float64))
+                self.register_buffer("scale", torch.tensor(scale, dtype=torch.float64))
+                self.clip = float(normalizer["clip_obs"])
+
+        def forward(self, obs: Any) -> Any:
+            if self.normalize:
+                z = (obs.double() - self.mean) / self.scale
+                obs = torch.clamp(z, -self.clip, self.clip).float()
+            out = self.net(obs)
+            if squash == "tanh":
+                out = torch.tanh(out)
+            return torch.clamp(out, -1.0, 1.0)
+
+    n = layers[0][0].in_features
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        torch.onnx.export(
+            Actor().eval(),
+            (torch.zeros(1, n),),
+            str(path),
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            dynamo=False,
+        )
 
 
 def _jsonable(v: Any) -> Any:
@@ -166,9 +222,12 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="exo-export", description=__doc__.split("\n\n")[0])
     p.add_argument("model", help="a model .zip (with its config.yml) or a shipped agent's name")
     p.add_argument("--out", type=Path, required=True, help="folder for the export")
+    p.add_argument(
+        "--onnx", action="store_true", help="also write actor.onnx (needs the onnx package)"
+    )
     args = p.parse_args(argv)
     try:
-        manifest = export(args.model, args.out)
+        manifest = export(args.model, args.out, onnx=args.onnx)
     except ExportError as err:
         p.error(str(err))
     print(f"exported {manifest['algo']} actor ({len(manifest['layers'])} layers) to {args.out}")

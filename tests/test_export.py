@@ -106,3 +106,15 @@ def test_the_shipped_exports_are_those_of_the_shipped_models(tmp_path, name):
         load_file(str(tmp_path / "actor.safetensors")),
     )
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_the_onnx_export_acts_as_torch(tmp_path):
+    onnxruntime = pytest.importorskip("onnxruntime")
+    manifest = exporter.export("residual_ppo_adaptive", tmp_path, onnx=True)
+    assert manifest["onnx"] == "actor.onnx"
+    torch_policy = load_policy("pretrained:residual_ppo_adaptive")
+    obs = episode_observations(torch_policy, 16, 400)
+    session = onnxruntime.InferenceSession(str(tmp_path / "actor.onnx"))
+    got = session.run(None, {"obs": obs})[0]
+    want, _ = torch_policy.predictor.predict(obs, deterministic=True)
+    assert np.max(np.abs(got - want)) <= 1e-5
