@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import ALGORITHMS, ConfigError, TrainConfig
-from exo_env.options import AGENT_KEYWORDS, did_you_mean
+from exo_env.options import AGENT_KEYWORDS, did_you_mean, env_id_of, keyword_value, keywords_of
 
 #: The shipped agents, one folder each.
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
@@ -145,14 +145,14 @@ class Model:
         """:class:`ModelError` naming the first keyword of ``env`` (a BowdenForce environment,
         a vector of them or an SB3 VecEnv) whose value differs from the agent's training value,
         with both values; also for an environment of another id."""
-        env_id = _env_id(env)
+        env_id = env_id_of(env)
         if env_id is not None and env_id != self.env_id:
             raise ModelError(
                 f"{self.path.parent.name!r} was trained on {self.env_id!r}, not on {env_id!r}"
             )
         here = _keywords(env)
         for key, trained in self.agent_keywords().items():
-            if key in here and _normal(here[key]) != _normal(trained):
+            if key in here and keyword_value(here[key]) != keyword_value(trained):
                 raise ModelError(
                     f"{self.path.parent.name!r} was trained with {key}={trained!r}, but the "
                     f"environment has {key}={here[key]!r}: make it with "
@@ -170,7 +170,7 @@ class Model:
 
         trained = self.agent_keywords()
         for key, value in conditions.items():
-            if key in trained and _normal(value) != _normal(trained[key]):
+            if key in trained and keyword_value(value) != keyword_value(trained[key]):
                 raise ModelError(
                     f"{self.path.parent.name!r} was trained with {key}={trained[key]!r}; "
                     f"{key}={value!r} would change what it observes or does"
@@ -178,33 +178,14 @@ class Model:
         return gym.make(self.env_id, **{**self.env_kwargs, **conditions})
 
 
-def _env_id(env: Any) -> str | None:
-    spec = getattr(getattr(env, "unwrapped", env), "spec", None)
-    if spec is not None and getattr(spec, "id", None):
-        return spec.id
-    return getattr(env, "env_id", None)
-
-
 def _keywords(env: Any) -> Mapping[str, Any]:
-    for candidate in (getattr(env, "unwrapped", None), env):
-        keywords = getattr(candidate, "keywords", None)
-        if isinstance(keywords, Mapping):
-            return keywords
-    raise ModelError(
-        f"cannot check a {type(env).__name__}: expected a BowdenForce environment, a vector "
-        "of them or exo_env's RustVecEnv"
-    )
-
-
-def _normal(value: Any) -> Any:
-    """Values compared as the environment reads them (a tuple as a list, 1 as 1.0)."""
-    if isinstance(value, (list, tuple)):
-        return [_normal(v) for v in value]
-    if isinstance(value, Mapping):
-        return {k: _normal(v) for k, v in value.items()}
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    return value
+    keywords = keywords_of(env)
+    if keywords is None:
+        raise ModelError(
+            f"cannot check a {type(env).__name__}: expected a BowdenForce environment, a vector "
+            "of them or exo_env's RustVecEnv"
+        )
+    return keywords
 
 
 def load_agent(name_or_path: str | Path, **conditions: Any) -> tuple[Model, Any]:

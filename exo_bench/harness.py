@@ -176,12 +176,14 @@ def user_policy(obj: Any, label: str, spec: str | None = None) -> Policy:
     """
     import inspect
 
+    from exo_env.vector import ENV_CLASSES
+
     spec = spec or f"python:{label}"
     env_id = getattr(obj, "env_id", DEFAULT_ENV_ID)
     env_kwargs = dict(getattr(obj, "env_kwargs", None) or {})
     kind = str(getattr(obj, "kind", "user"))
-    if not isinstance(env_id, str) or env_id not in _ENV_IDS:
-        raise BenchError(f"{spec}: env_id must be one of {', '.join(_ENV_IDS)}, got {env_id!r}")
+    if not isinstance(env_id, str) or env_id not in ENV_CLASSES:
+        raise BenchError(f"{spec}: env_id must be one of {', '.join(ENV_CLASSES)}, got {env_id!r}")
     if inspect.isclass(obj):
         if not callable(getattr(obj, "predict", None)):
             raise BenchError(f"{spec}: the class {obj.__name__} has no predict method")
@@ -219,9 +221,6 @@ def user_policy(obj: Any, label: str, spec: str | None = None) -> Policy:
         predictor=predictor,
         kind=kind,
     )
-
-
-_ENV_IDS = ("exo_env/BowdenForce-v0", "exo_env/BowdenForceResidual-v0")
 
 
 class _Function:

@@ -11,14 +11,13 @@ stable-baselines3 policy as ``agents.export`` writes it (``manifest.json`` and
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from exo_env import _core
-from exo_env.options import AGENT_KEYWORDS
+from exo_env.options import AGENT_KEYWORDS, env_id_of, keyword_value, keywords_of
 
 #: The export format this module reads.
 FORMAT = 1
@@ -97,25 +96,21 @@ class ExportedPolicy:
     def check_env(self, env: Any) -> None:
         """:class:`ExportError` naming the first manifest field the environment contradicts:
         its id, a keyword of :data:`exo_env.options.AGENT_KEYWORDS`, or the observation."""
-        unwrapped = getattr(env, "unwrapped", env)
-        env_id = getattr(getattr(unwrapped, "spec", None), "id", None)
+        env_id = env_id_of(env)
         if env_id is not None and env_id != self.env_id:
             raise ExportError(
                 f"{self.folder.name!r} was trained on {self.env_id!r}, not {env_id!r}"
             )
-        here: Mapping[str, Any] = getattr(env, "keywords", None) or getattr(
-            unwrapped, "keywords", {}
-        )
+        here = keywords_of(env) or {}
         for key in AGENT_KEYWORDS:
-            if (
-                key in here
-                and key in self.env_kwargs
-                and _same(here[key], self.env_kwargs[key]) is False
-            ):
+            if key not in here or key not in self.env_kwargs:
+                continue
+            if keyword_value(here[key]) != keyword_value(self.env_kwargs[key]):
                 raise ExportError(
                     f"{self.folder.name!r} was trained with {key}={self.env_kwargs[key]!r}, but "
                     f"the environment has {key}={here[key]!r} (manifest field env_kwargs.{key})"
                 )
+        unwrapped = getattr(env, "unwrapped", env)
         names = getattr(env, "observation_names", None) or getattr(
             unwrapped, "observation_names", None
         )
@@ -132,22 +127,6 @@ class ExportedPolicy:
 
         for key in conditions:
             if key in AGENT_KEYWORDS and key in self.env_kwargs:
-                if not _same(conditions[key], self.env_kwargs[key]):
+                if keyword_value(conditions[key]) != keyword_value(self.env_kwargs[key]):
                     raise ExportError(f"{key} is fixed by the export: {self.env_kwargs[key]!r}")
         return gym.make(self.env_id, **{**self.env_kwargs, **conditions})
-
-
-def _same(a: Any, b: Any) -> bool:
-    def normal(v: Any) -> Any:
-        if isinstance(v, Mapping):
-            return {k: normal(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [normal(x) for x in v]
-        if isinstance(v, bool) or v is None or isinstance(v, str):
-            return v
-        try:
-            return float(v)
-        except (TypeError, ValueError):
-            return v
-
-    return normal(a) == normal(b)

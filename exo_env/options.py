@@ -54,3 +54,32 @@ def reset_params(options: Any) -> dict[str, float] | None:
         allowed = ", ".join(repr(o) for o in RESET_OPTIONS)
         raise ValueError(f"unknown reset option(s) {sorted(extra)}; allowed: {allowed}")
     return options.get("params")
+
+
+def env_id_of(env: Any) -> str | None:
+    """The registered id of an environment, a vector of them or a ``RustVecEnv`` (if known)."""
+    spec = getattr(getattr(env, "unwrapped", env), "spec", None)
+    if spec is not None and getattr(spec, "id", None):
+        return spec.id
+    return getattr(env, "env_id", None)
+
+
+def keywords_of(env: Any) -> Mapping[str, Any] | None:
+    """The keywords an environment (a vector of them, a ``RustVecEnv``) was made with."""
+    for candidate in (getattr(env, "unwrapped", None), env):
+        keywords = getattr(candidate, "keywords", None)
+        if isinstance(keywords, Mapping):
+            return keywords
+    return None
+
+
+def keyword_value(value: Any) -> Any:
+    """A keyword's value as the environment reads it, for comparing a trained agent's values
+    with an environment's (a tuple as a list, 1 as 1.0)."""
+    if isinstance(value, (list, tuple)):
+        return [keyword_value(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: keyword_value(v) for k, v in value.items()}
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
