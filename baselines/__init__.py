@@ -115,6 +115,15 @@ class ControllerPolicy:
         actions = self._controllers.act(batch)
         return (actions[0] if single else actions), state
 
+    def core_policy(self, n: int) -> Any:
+        """The Rust controllers for a batch of ``n`` environments (resized and reset as
+        ``predict`` would on a batch of a new size), for
+        :meth:`exo_env.vector.BowdenForceVectorEnv.run_episodes`."""
+        if len(self._controllers) != n:
+            self._controllers.resize(n)
+            self._controllers.reset()
+        return self._controllers
+
     def __repr__(self) -> str:
         return f"ControllerPolicy({self.preset!r}, dt={self.dt})"
 

@@ -31,6 +31,10 @@ from exo_env.seeds import TEST_SEED
 GAIT_REFERENCES = ("knee", "hip", "ankle")
 #: Keywords the conditions set; a policy's own values of them are dropped.
 CONDITION_KEYS = ("randomize", "reference", "params")
+#: Keywords that change only the reward, which an evaluation does not read, and the values it
+#: runs them at: ``residual_harm`` steps a second, base-only episode beside each one (its
+#: episodes are the same without it, tests/test_rust_loop.py), at three times the cost.
+REWARD_ONLY = {"residual_harm": 0.0}
 #: Labels of the classical presets in tables and model cards.
 PRESET_LABELS = {
     "p": "P",
@@ -333,20 +337,36 @@ class PolicyResult:
     steps: int
 
 
+def core_policy(policy: Policy, n: int) -> Any:
+    """The Rust object of a policy that steps in Rust (an exported actor, a classical preset)
+    for a batch of ``n`` environments, or ``None`` (a torch model, a user's object)."""
+    predictor = policy.predictor
+    if isinstance(predictor, _Preset):
+        predictor = predictor.policy
+    getter = getattr(predictor, "core_policy", None)
+    return None if getter is None else getter(n)
+
+
 def run_policy(
     policy: Policy,
     conditions: Sequence[Condition],
     progress: Any = None,
     keep_traces: Sequence[int] = (),
+    rust_loop: bool = True,
 ) -> PolicyResult:
     """Metrics of ``policy`` on every condition (one row each) and the traces asked for.
 
     ``progress`` (a tqdm bar or ``None``) is advanced by one per control step of the batch.
+    A policy that steps in Rust (:func:`core_policy`) runs its episodes in one loop inside Rust
+    (:meth:`exo_env.vector.BowdenForceVectorEnv.run_episodes`), the others through their
+    ``predict`` once per step; both loops give the same episodes to the bit (``rust_loop=False``
+    runs every policy through ``predict``).
     """
     from exo_env.vector import BowdenForceVectorEnv
 
     start = time.perf_counter()
     common = {k: v for k, v in dict(policy.env_kwargs).items() if k not in CONDITION_KEYS}
+    common.update({k: v for k, v in REWARD_ONLY.items() if k in common})
     venv = BowdenForceVectorEnv(
         env_id=policy.env_id, conditions=[c.env_kwargs() for c in conditions], **common
     )
@@ -356,39 +376,16 @@ def run_policy(
     params = [venv.params(i) for i in range(n)]
     if isinstance(policy.predictor, _Preset):
         policy.predictor.set_plant(params)
-    forces, refs, commands = [], [], []
-    done = np.zeros(n, dtype=bool)
-    terminated_any = np.zeros(n, dtype=bool)
-    length = np.zeros(n, dtype=np.int64)
-    starts = np.ones(n, dtype=bool)
-    steps = 0
-    while not done.all():
-        actions = policy.predict(obs, starts)
-        starts[:] = False
-        obs, _, terminated, truncated, infos = venv.step(actions)
-        ended = terminated | truncated
-        if ended.any():
-            final = infos["final_info"]
-            pick = {
-                k: np.where(ended, final[k], infos[k]) for k in ("force", "force_ref", "command")
-            }
-        else:
-            pick = infos
-        # The vector env hands out fresh arrays each step: kept as they are.
-        forces.append(pick["force"])
-        refs.append(pick["force_ref"])
-        commands.append(pick["command"])
-        live = ~done
-        length[live] += 1
-        terminated_any |= live & terminated
-        done |= ended
-        starts |= ended
-        steps += 1
-        if progress is not None:
-            progress.update(1)
-    force = np.asarray(forces)
-    ref = np.asarray(refs)
-    command = np.asarray(commands)
+    core = core_policy(policy, n) if rust_loop else None
+    if core is not None:
+        run = venv.run_episodes(core, progress)
+        force, ref, command = run["force"], run["force_ref"], run["command"]
+        length, terminated_any = run["length"], run["terminated"]
+        steps = len(force)
+    else:
+        force, ref, command, length, terminated_any, steps = _python_loop(
+            policy, venv, obs, progress
+        )
     dt = float(venv.dt)
     rows = []
     traces = {}
@@ -419,3 +416,41 @@ def run_policy(
                 command=command[:m, i].copy(),
             )
     return PolicyResult(rows, traces, time.perf_counter() - start, steps * n)
+
+
+def _python_loop(policy: Policy, venv: Any, obs: np.ndarray, progress: Any) -> tuple:
+    """One episode of every environment of ``venv`` through ``policy.predict`` per step:
+    ``(force, force_ref, command, length, terminated, steps)`` as ``run_episodes`` gives them."""
+    n = venv.num_envs
+    forces, refs, commands = [], [], []
+    done = np.zeros(n, dtype=bool)
+    terminated_any = np.zeros(n, dtype=bool)
+    length = np.zeros(n, dtype=np.int64)
+    starts = np.ones(n, dtype=bool)
+    steps = 0
+    while not done.all():
+        actions = policy.predict(obs, starts)
+        starts[:] = False
+        obs, _, terminated, truncated, infos = venv.step(actions)
+        ended = terminated | truncated
+        if ended.any():
+            final = infos["final_info"]
+            pick = {
+                k: np.where(ended, final[k], infos[k]) for k in ("force", "force_ref", "command")
+            }
+        else:
+            pick = infos
+        # The vector env hands out fresh arrays each step: kept as they are.
+        forces.append(pick["force"])
+        refs.append(pick["force_ref"])
+        commands.append(pick["command"])
+        live = ~done
+        length[live] += 1
+        terminated_any |= live & terminated
+        done |= ended
+        starts |= ended
+        steps += 1
+        if progress is not None:
+            progress.update(1)
+    force, ref, command = np.asarray(forces), np.asarray(refs), np.asarray(commands)
+    return force, ref, command, length, terminated_any, steps

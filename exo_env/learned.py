@@ -93,6 +93,11 @@ class ExportedPolicy:
         actions = self._mlp.predict(obs.reshape(1, -1) if single else obs)
         return (actions[0] if single else actions), state
 
+    def core_policy(self, n: int) -> Any:
+        """The Rust actor (``exo_env._core.MlpPolicy``), for
+        :meth:`exo_env.vector.BowdenForceVectorEnv.run_episodes` (any batch size ``n``)."""
+        return self._mlp
+
     def check_env(self, env: Any) -> None:
         """:class:`ExportError` naming the first manifest field the environment contradicts:
         its id, a keyword of :data:`exo_env.options.AGENT_KEYWORDS`, or the observation."""

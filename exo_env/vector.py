@@ -240,6 +240,42 @@ class BowdenForceVectorEnv(VectorEnv):
         """Physical parameters of environment ``index``'s current episode."""
         return self._batch.params(index)
 
+    def run_episodes(
+        self, policy: Any, progress: Any = None, chunk: int = 200
+    ) -> dict[str, np.ndarray]:
+        """One episode of every environment, from the observations of the last ``reset``, under
+        ``policy``, stepped entirely in Rust (no call into Python per step).
+
+        ``policy`` is a policy's Rust object: an exported actor's ``exo_env._core.MlpPolicy``
+        (``ExportedPolicy.core_policy``) or a preset's ``exo_env._core.Controllers``
+        (``baselines.ControllerPolicy.core_policy``). The loop is that of stepping this env
+        with the policy's ``predict`` (told each new episode), step for step and to the bit; an
+        environment that has ended goes on into its next episode unrecorded, as under
+        same-step autoreset. ``progress`` (a tqdm bar) is advanced by the steps taken, every
+        ``chunk`` steps.
+
+        Returns ``force``, ``force_ref`` and ``command`` (``(steps, num_envs)``, of the step that
+        ended an episode its last report), ``length`` (each episode's steps) and
+        ``terminated`` (per environment).
+        """
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise ValueError(f"chunk must be a whole number of steps >= 1, got {chunk!r}")
+        b = self._batch
+        with b.exclusive("run_episodes"):
+            run = _core.EpisodeRun(b.core, b.obs)
+            while not run.finished:
+                taken = run.advance(policy, chunk)
+                if progress is not None:
+                    progress.update(taken)
+        force, force_ref, command = run.record()
+        return {
+            "force": force,
+            "force_ref": force_ref,
+            "command": command,
+            "length": run.lengths().astype(np.int64),
+            "terminated": run.terminated(),
+        }
+
 
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> BowdenForceVectorEnv:
     """The ``vector_entry_point`` of ``exo_env/BowdenForce-v0``."""

@@ -50,6 +50,19 @@ def test_a_rollout_stops_at_ctrl_c_with_keyboardinterrupt():
     assert late < 0.2
 
 
+def test_episodes_run_in_rust_stop_at_ctrl_c_inside_one_long_call():
+    setup = """
+    from exo_env.vector import BowdenForceVectorEnv
+    from baselines import make_policy
+    venv = BowdenForceVectorEnv(4, episode_seconds=3000.0)
+    policy = make_policy("dob_ffpd", venv).core_policy(4)
+    venv.reset(seed=0)
+    """
+    kind, late = interrupted(setup, "venv.run_episodes(policy, chunk=10**9)")
+    assert kind == "KeyboardInterrupt"
+    assert late < 0.2
+
+
 def test_a_pretension_that_is_never_reached_stops_at_ctrl_c():
     setup = """
     env = c.CoreEnv(control_dt=1e-4, physics_substeps=100,

@@ -15,6 +15,10 @@ use crate::error::{check_range, Error, Result};
 use crate::plant::{Plant, LANES};
 use crate::scheduler::{for_each_chunk, Rows, Workers};
 
+mod episodes;
+pub use crate::control::BatchPolicy;
+pub use episodes::EpisodeRun;
+
 /// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
 /// calling thread.
 pub const PARALLEL_THRESHOLD: usize = 64;
@@ -44,8 +48,8 @@ pub struct BatchEnv {
 /// from the configuration by [`bytes_per_env`]), and at most ten million of them.
 pub const MEMORY_BUDGET: usize = 16 << 30;
 
-/// Most environments in a batch, whatever their size.
-pub const MAX_ENVS: usize = 10_000_000;
+/// Most environments in a batch, whatever their size (as many as a batch has controllers).
+pub const MAX_ENVS: usize = crate::control::batch::MAX_CONTROLLERS;
 
 /// An upper estimate of one environment's memory under `config`: its state, and the delay lines
 /// at the largest delays its randomisation can draw (a shadow copy of the episode doubles it).

@@ -10,6 +10,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::control::BatchPolicy;
 use crate::error::{Error, Result};
 
 /// A layer's activation.
@@ -32,15 +33,6 @@ impl Activation {
                 name: other.to_string(),
                 allowed: "identity, tanh, relu".into(),
             }),
-        }
-    }
-
-    #[inline]
-    fn apply(self, x: f32) -> f32 {
-        match self {
-            Self::Identity => x,
-            Self::Tanh => tanh(x),
-            Self::Relu => x.max(0.0),
         }
     }
 }
@@ -71,6 +63,27 @@ fn tanh(x: f32) -> f32 {
         q = x2 * q + b;
     }
     x * p / q
+}
+
+/// `tanh` of every entry, in place: 8 lanes at a time where the processor has AVX2 (the same
+/// operations in the same order as [`tanh`], so the same values), 4 otherwise.
+fn tanh_slice(values: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { tanh_slice_avx2(values) };
+            return;
+        }
+    }
+    values.iter_mut().for_each(|v| *v = tanh(*v));
+}
+
+/// [`tanh_slice`] compiled for AVX2 (no FMA, so that each operation rounds as in [`tanh`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_slice_avx2(values: &mut [f32]) {
+    values.iter_mut().for_each(|v| *v = tanh(*v));
 }
 
 /// A dense layer `y = act(W x + b)`.
@@ -123,10 +136,17 @@ impl Layer {
     /// `y = act(W x + b)` for every column of `x`.
     fn forward(&self, x: &DMatrix<f32>, y: &mut DMatrix<f32>) {
         y.gemm(1.0, &self.weight, x, 0.0);
-        for mut column in y.column_iter_mut() {
-            for (v, b) in column.iter_mut().zip(self.bias.iter()) {
-                *v = self.activation.apply(*v + b);
+        let bias = self.bias.as_slice();
+        let rows = bias.len();
+        for column in y.as_mut_slice().chunks_exact_mut(rows) {
+            for (v, b) in column.iter_mut().zip(bias) {
+                *v += b;
             }
+        }
+        match self.activation {
+            Activation::Identity => {}
+            Activation::Relu => y.as_mut_slice().iter_mut().for_each(|v| *v = v.max(0.0)),
+            Activation::Tanh => tanh_slice(y.as_mut_slice()),
         }
     }
 }
@@ -185,6 +205,9 @@ pub struct Mlp {
     /// The batch's observations (one per column) and each layer's outputs, kept between calls.
     input: DMatrix<f32>,
     outputs: Vec<DMatrix<f32>>,
+    /// A batch's shares as a [`BatchPolicy`]: one per thread for a large batch (see
+    /// [`PARALLEL_ROWS`]), one otherwise.
+    shards: Vec<Shard>,
 }
 
 impl Mlp {
@@ -228,6 +251,7 @@ impl Mlp {
             squash,
             input,
             outputs,
+            shards: Vec::new(),
         })
     }
 
@@ -289,6 +313,95 @@ impl Mlp {
             *out = v.clamp(-1.0, 1.0);
         }
         Ok(())
+    }
+}
+
+/// A share of a large batch's rows, with its own copy of the network's buffers.
+#[derive(Debug, Clone)]
+struct Shard {
+    mlp: Mlp,
+    rows: std::ops::Range<usize>,
+    actions: Vec<f32>,
+}
+
+/// Batches of at least this many rows are shared out over the threads of the pool, a
+/// contiguous share each (a row's action does not depend on the others in the batch, so the
+/// actions are those of one call on the whole batch).
+pub const PARALLEL_ROWS: usize = 128;
+
+/// An exported actor steps a batch of environments with one action each (its episodes carry no
+/// state, so a new episode changes nothing). The actions are the float32 ones `act_batch` gives,
+/// widened, as a Python policy hands them to the environment.
+impl BatchPolicy for Mlp {
+    fn act(&mut self, obs: &[f32], _starts: &[bool], actions: &mut [f64]) -> Result<()> {
+        if self.outputs() != 1 {
+            return Err(Error::invalid(
+                "policy",
+                format!("gives {} actions, an environment takes 1", self.outputs()),
+            ));
+        }
+        let n = actions.len();
+        // One share below the threshold: the calling thread runs it alone.
+        let threads = if n < PARALLEL_ROWS {
+            1
+        } else {
+            rayon::current_num_threads().max(1)
+        };
+        let dim = self.inputs();
+        if obs.len() != n * dim {
+            return Err(Error::invalid(
+                "obs",
+                format!(
+                    "needs rows of {dim} observations for {n} actions, got {}",
+                    obs.len()
+                ),
+            ));
+        }
+        let mut shards = std::mem::take(&mut self.shards);
+        let share = n.div_ceil(threads).max(1);
+        let count = n.div_ceil(share);
+        if shards.len() != count || shards.last().is_none_or(|s| s.rows.end != n) {
+            let template = self.clone_without_shards();
+            shards = (0..count)
+                .map(|i| Shard {
+                    mlp: template.clone(),
+                    rows: i * share..((i + 1) * share).min(n),
+                    actions: Vec::new(),
+                })
+                .collect();
+        }
+        let out = crate::scheduler::for_each_chunk(
+            (crate::scheduler::Rows::new(&mut shards, count)?,),
+            1,
+            crate::scheduler::Workers::CallerAndPool,
+            |_, (shard,)| {
+                let s = &mut shard[0];
+                s.actions.resize(s.rows.len(), 0.0);
+                s.mlp
+                    .act_batch(&obs[s.rows.start * dim..s.rows.end * dim], &mut s.actions)
+            },
+        );
+        for s in &shards {
+            for (a, &v) in actions[s.rows.clone()].iter_mut().zip(&s.actions) {
+                *a = f64::from(v);
+            }
+        }
+        self.shards = shards;
+        out
+    }
+}
+
+impl Mlp {
+    /// A copy of the network and its buffers, without the shards' copies.
+    fn clone_without_shards(&self) -> Mlp {
+        Mlp {
+            layers: self.layers.clone(),
+            normalizer: self.normalizer.clone(),
+            squash: self.squash,
+            input: self.input.clone(),
+            outputs: self.outputs.clone(),
+            shards: Vec::new(),
+        }
     }
 }
 

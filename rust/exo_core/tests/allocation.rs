@@ -1,4 +1,5 @@
-//! Stepping allocates nothing: a counting global allocator watches 10,000 steps.
+//! Stepping allocates nothing, nor does a real-time controller period: a counting global
+//! allocator watches them.
 //!
 //! Only allocations made by the stepping thread while it steps are counted (the test harness's
 //! own threads may allocate at any time).
@@ -70,4 +71,46 @@ fn stepping_does_not_allocate() {
             config.reference
         );
     }
+}
+
+#[test]
+fn a_real_time_controller_period_of_base_plus_residual_does_not_allocate() {
+    use exo_core::env::deploy::{RealtimeController, Sample};
+    use exo_core::learned::{Activation, Layer, Mlp, Squash};
+    use exo_core::options::Value;
+    let keywords = [
+        ("base", Value::Str("dob_ffpd_adaptive_robust".into())),
+        ("observe_stiffness", Value::Bool(true)),
+        ("observe_friction", Value::Bool(true)),
+        ("residual_gate", Value::Float(2.0)),
+    ]
+    .map(|(k, v)| (k.to_string(), v));
+    let config = EnvConfig::from_keywords(&keywords, true).unwrap();
+    let dim = config.observation_dim();
+    let layer = |n_in: usize, n_out: usize, act| {
+        Layer::new(vec![0.05; n_in * n_out], n_in, vec![0.0; n_out], act).unwrap()
+    };
+    let layers = vec![
+        layer(dim, 64, Activation::Tanh),
+        layer(64, 64, Activation::Tanh),
+        layer(64, 1, Activation::Identity),
+    ];
+    let mlp = Mlp::new(layers, None, Squash::Clip).unwrap();
+    let mut controller = RealtimeController::learned(mlp, config).unwrap();
+    let mut s = Sample {
+        force: 5.0,
+        ..Sample::default()
+    };
+    controller.start(&s).unwrap();
+    controller.step(&s).unwrap();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    WATCHED.with(|w| w.set(true));
+    for i in 0..20_000 {
+        s.force = 5.0 + 40.0 * (i as f64 * 1e-3).sin().abs();
+        s.angle += 1e-4;
+        s.speed = 0.1;
+        s.command = controller.step(&s).unwrap();
+    }
+    WATCHED.with(|w| w.set(false));
+    assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), before);
 }

@@ -1,8 +1,11 @@
 //! Bindings of the batched environment: one call steps every environment with the GIL
 //! released, reading actions from and writing results into preallocated numpy arrays.
 
-use exo_core::batch::{BatchEnv, StepBuffers};
-use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use exo_core::batch::{BatchEnv, BatchPolicy, EpisodeRun as CoreRun, StepBuffers};
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -233,5 +236,127 @@ impl BatchCore {
 
     fn __len__(&self) -> usize {
         self.batch.len()
+    }
+}
+
+/// The record of a run: force, reference and command, each `(steps, num_envs)`.
+type Record<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// One episode of every environment of a batch under a policy that steps in Rust (an exported
+/// actor, `MlpPolicy`, or a classical preset's `Controllers`): the evaluation loop without a
+/// call into Python per step (`exo_core::batch::EpisodeRun`).
+///
+///     run = EpisodeRun(batch, obs)        # after batch.reset(...) wrote obs
+///     while not run.finished:
+///         run.advance(policy, 200)        # GIL released; Ctrl-C stops it
+///     force, force_ref, command = run.record()   # (steps, num_envs) float64 each
+#[pyclass(module = "exo_env._core", name = "EpisodeRun")]
+pub struct EpisodeRun {
+    run: CoreRun,
+    batch: Py<BatchCore>,
+    obs: Py<numpy::PyArray2<f32>>,
+}
+
+#[pymethods]
+impl EpisodeRun {
+    /// A run of `batch` from the observations `obs` of its reset (updated as it steps).
+    #[new]
+    fn new(batch: Bound<'_, BatchCore>, obs: Bound<'_, PyAny>) -> PyResult<Self> {
+        let (n, dim) = {
+            let b = batch.borrow();
+            (b.batch.len(), b.batch.observation_dim())
+        };
+        let Ok(obs) = obs.cast_into::<numpy::PyArray2<f32>>() else {
+            return Err(PyValueError::new_err(format!(
+                "obs must be the batch's ({n}, {dim}) float32 observation array"
+            )));
+        };
+        if obs.shape() != [n, dim] || !obs.is_c_contiguous() {
+            return Err(PyValueError::new_err(format!(
+                "obs must be a C-contiguous ({n}, {dim}) float32 array, got shape {:?}",
+                obs.shape()
+            )));
+        }
+        Ok(Self {
+            run: CoreRun::new(n, dim),
+            batch: batch.unbind(),
+            obs: obs.unbind(),
+        })
+    }
+
+    /// Up to `steps` (at least 1) steps under `policy` (stops when every episode has ended);
+    /// returns the steps taken.
+    fn advance(
+        &mut self,
+        py: Python<'_>,
+        policy: &Bound<'_, PyAny>,
+        steps: &Bound<'_, PyAny>,
+    ) -> PyResult<usize> {
+        let steps = crate::convert::whole(steps, "steps", 1e15)? as usize;
+        if steps == 0 {
+            return Err(PyValueError::new_err(
+                "steps = 0 is out of range: allowed 1 <= steps <= 1e15",
+            ));
+        }
+        let mut batch = self.batch.bind(py).borrow_mut();
+        batch.guard.check("batch")?;
+        let mut obs_array = self.obs.bind(py).readwrite();
+        let obs = slice2_mut(&mut obs_array, "obs")?;
+        let run = &mut self.run;
+        let fault = batch.guard.take_fault();
+        let core = &mut batch.batch;
+        let outcome = if let Ok(mlp) = policy.cast::<crate::learned::MlpPolicy>() {
+            let mut mlp = mlp.borrow_mut();
+            let policy: &mut dyn BatchPolicy = &mut mlp.mlp;
+            py.detach(|| guard::run(fault, || run.advance(core, policy, obs, steps)))
+        } else if let Ok(c) = policy.cast::<crate::controllers::Controllers>() {
+            let mut c = c.borrow_mut();
+            let policy: &mut dyn BatchPolicy = &mut c.batch;
+            py.detach(|| guard::run(fault, || run.advance(core, policy, obs, steps)))
+        } else {
+            return Err(PyValueError::new_err(format!(
+                "policy must be an exo_env._core.MlpPolicy or Controllers, got {}",
+                policy.get_type().name()?
+            )));
+        };
+        guard::finish(&mut batch.guard, "batch", outcome)
+    }
+
+    /// Whether every environment has ended its episode.
+    #[getter]
+    fn finished(&self) -> bool {
+        self.run.finished()
+    }
+
+    /// Steps taken so far.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.run.steps()
+    }
+
+    /// `(force, force_ref, command)`: `(steps, num_envs)` float64 arrays, per step and
+    /// environment (of the step that ended an episode, its last report).
+    fn record<'py>(&self, py: Python<'py>) -> PyResult<Record<'py>> {
+        let shape = [self.run.steps(), self.run.lengths().len()];
+        let table = |v: &Vec<f64>| PyArray1::from_slice(py, v).reshape(shape);
+        Ok((
+            table(&self.run.force)?,
+            table(&self.run.force_ref)?,
+            table(&self.run.command)?,
+        ))
+    }
+
+    /// Each environment's episode length (agent steps).
+    fn lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_slice(py, self.run.lengths())
+    }
+
+    /// Whether each environment's episode terminated (rather than being truncated).
+    fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_slice(py, self.run.terminated())
     }
 }

@@ -1,9 +1,10 @@
 //! Bindings of the controllers, the DOB analysis and the identification.
 
+use exo_core::control::batch::ControllerBatch;
 use exo_core::control::dob::{robust_stability as dob_robust_stability, DobSettings, LoopModel};
 use exo_core::control::ffpd::place_poles as ffpd_place_poles;
 use exo_core::control::preset::{self, PRESETS};
-use exo_core::control::{Controller, NominalModel, ObservationLayout};
+use exo_core::control::{NominalModel, ObservationLayout};
 use exo_core::env::EnvConfig;
 use exo_core::identify::{identify_velocity_loop as identify, IdentifySettings};
 use nalgebra::Complex;
@@ -17,11 +18,7 @@ use crate::convert::{settings_list, to_py};
 /// One controller per environment of a batch, stepped in one call.
 #[pyclass(module = "exo_env._core", name = "Controllers")]
 pub struct Controllers {
-    preset: String,
-    settings: Vec<(String, f64)>,
-    dt: f64,
-    layout: ObservationLayout,
-    items: Vec<Box<dyn Controller>>,
+    pub(crate) batch: ControllerBatch,
 }
 
 #[pymethods]
@@ -43,71 +40,42 @@ impl Controllers {
             Some(names) => ObservationLayout::from_names(&names).map_err(to_py)?,
             None => EnvConfig::default().observation_layout(),
         };
-        let mut c = Self {
-            preset: preset.to_string(),
-            settings,
-            dt,
-            layout,
-            items: Vec::new(),
-        };
-        c.resize(n)?;
-        Ok(c)
+        let batch = ControllerBatch::new(preset, dt, settings, layout, n).map_err(to_py)?;
+        Ok(Self { batch })
     }
 
     /// Changes the number of controllers (new ones start reset).
     fn resize(&mut self, n: usize) -> PyResult<()> {
-        if n == 0 || n > 10_000_000 {
-            return Err(PyValueError::new_err(format!(
-                "n = {n} is out of range: allowed 1 <= n <= 10000000"
-            )));
-        }
-        while self.items.len() < n {
-            self.items
-                .push(preset::build(&self.preset, self.dt, &self.settings).map_err(to_py)?);
-        }
-        self.items.truncate(n);
-        Ok(())
+        self.batch.resize(n).map_err(to_py)
     }
 
     /// Resets every controller, or those where `mask` is true.
     #[pyo3(signature = (mask = None))]
     fn reset(&mut self, mask: Option<PyReadonlyArray1<'_, bool>>) -> PyResult<()> {
         match mask {
-            None => self.items.iter_mut().for_each(|c| c.reset()),
-            Some(m) => {
-                let m = m.as_slice()?;
-                if m.len() != self.items.len() {
-                    return Err(PyValueError::new_err(format!(
-                        "mask has length {}, expected {}",
-                        m.len(),
-                        self.items.len()
-                    )));
-                }
-                for (c, &r) in self.items.iter_mut().zip(m) {
-                    if r {
-                        c.reset();
-                    }
-                }
+            None => {
+                self.batch.reset_all();
+                Ok(())
             }
+            Some(m) => self.batch.reset_where(m.as_slice()?).map_err(to_py),
         }
-        Ok(())
     }
 
     /// Tells controller `index` its episode's true plant (`params`: every parameter, as an
     /// environment's `params(i)` gives them). Only the oracle presets use it.
     fn set_plant(&mut self, index: usize, params: &Bound<'_, PyDict>) -> PyResult<()> {
-        let n = self.items.len();
-        let item = self.items.get_mut(index).ok_or_else(|| {
-            PyValueError::new_err(format!(
+        let n = self.batch.len();
+        if index >= n {
+            return Err(PyValueError::new_err(format!(
                 "index = {index} is out of range: allowed 0 <= index < {n}"
-            ))
-        })?;
+            )));
+        }
         let value = crate::convert::value(params.as_any(), "params")?;
         let p = <exo_core::params::PlantParams as exo_core::options::OptionValue>::from_value(
             "params", &value,
         )
         .map_err(to_py)?;
-        item.set_plant(&p).map_err(to_py)
+        self.batch.set_plant(index, &p).map_err(to_py)
     }
 
     /// Actions `(n, 1)` for observations `(n, dim)`.
@@ -117,45 +85,36 @@ impl Controllers {
         obs: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let shape = obs.shape();
-        let dim = self.layout.dim();
-        if shape[0] != self.items.len() || shape[1] != dim {
+        let dim = self.batch.layout().dim();
+        let n = self.batch.len();
+        if shape[0] != n || shape[1] != dim {
             return Err(PyValueError::new_err(format!(
-                "observations must have shape ({}, {}), got ({}, {})",
-                self.items.len(),
-                dim,
-                shape[0],
-                shape[1]
+                "observations must have shape ({n}, {dim}), got ({}, {})",
+                shape[0], shape[1]
             )));
         }
         let data = obs.as_slice()?;
-        let layout = &self.layout;
-        let items = &mut self.items;
-        let actions: Vec<f32> = py.detach(|| {
-            items
-                .iter_mut()
-                .zip(data.chunks_exact(dim))
-                .map(|(c, o)| c.action(&layout.decode(o)) as f32)
-                .collect()
-        });
-        let n = actions.len();
+        let mut actions = vec![0.0f32; n];
+        let batch = &mut self.batch;
+        py.detach(|| batch.act(data, &mut actions)).map_err(to_py)?;
         numpy::PyArray1::from_vec(py, actions).reshape([n, 1])
     }
 
     /// Number of controllers.
     fn __len__(&self) -> usize {
-        self.items.len()
+        self.batch.len()
     }
 
     /// The preset's name.
     #[getter]
     fn preset(&self) -> &str {
-        &self.preset
+        self.batch.preset()
     }
 
     /// Every setting in effect (defaults with overrides).
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        settings_dict(py, &self.preset, &self.settings)
+        settings_dict(py, self.batch.preset(), self.batch.overrides())
     }
 }
 

@@ -14,7 +14,7 @@ use crate::convert::to_py;
 /// output's `squash` (`"clip"` or `"tanh"`).
 #[pyclass(module = "exo_env._core", name = "MlpPolicy")]
 pub struct MlpPolicy {
-    mlp: Mlp,
+    pub(crate) mlp: Mlp,
 }
 
 #[pymethods]

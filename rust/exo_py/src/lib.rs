@@ -460,6 +460,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     #[cfg(feature = "testing")]
     stress::register(m)?;
     m.add_class::<batch::BatchCore>()?;
+    m.add_class::<batch::EpisodeRun>()?;
     m.add_class::<learned::MlpPolicy>()?;
     m.add_function(wrap_pyfunction!(param_specs, m)?)?;
     m.add_function(wrap_pyfunction!(rig_params, m)?)?;

@@ -197,3 +197,39 @@ fn a_bad_action_is_named_and_moves_nothing() {
     assert_eq!(out.obs, before);
     assert_eq!(batch.env(0).steps(), 0);
 }
+
+#[test]
+fn a_run_of_episodes_records_each_up_to_its_own_end_and_then_stops() {
+    use crate::control::batch::ControllerBatch;
+    let configs: Vec<EnvConfig> = [0.02, 0.05, 0.03]
+        .iter()
+        .map(|&s| EnvConfig {
+            episode_seconds: Some(s),
+            ..EnvConfig::default()
+        })
+        .collect();
+    let mut batch = BatchEnv::from_configs(configs).unwrap();
+    let layout = batch.env(0).layout().clone();
+    let mut policy = ControllerBatch::new("dob_ffpd", 1e-3, Vec::new(), layout, 3).unwrap();
+    let mut obs = vec![0.0; 3 * batch.observation_dim()];
+    batch.reset(Some(1), &mut obs).unwrap();
+    let mut run = EpisodeRun::new(3, batch.observation_dim());
+    assert_eq!(
+        run.advance(&mut batch, &mut policy, &mut obs, 7).unwrap(),
+        7
+    );
+    assert_eq!(
+        run.advance(&mut batch, &mut policy, &mut obs, 1000)
+            .unwrap(),
+        43
+    );
+    assert!(run.finished());
+    assert_eq!(run.lengths(), &[20, 50, 30]);
+    assert_eq!(run.force.len(), 3 * 50);
+    assert_eq!(
+        run.advance(&mut batch, &mut policy, &mut obs, 10).unwrap(),
+        0
+    );
+    let mut other = BatchEnv::new(EnvConfig::default(), 2).unwrap();
+    assert!(run.advance(&mut other, &mut policy, &mut obs, 1).is_err());
+}

@@ -8,8 +8,10 @@
 //! - [`dob`]: the disturbance observer of the inner loop (paper 3.1) and the robust-stability
 //!   check of its Eq. (15).
 //! - [`ffpd`]: feedforward-feedback PD with pole placement (paper 3.2, corrected to third order).
+//! - [`batch`]: one controller per environment of a batch, as a batched policy.
 //! - [`preset`]: the named, tuned presets (`p`, `pd`, `pid_pid`, `ffpd`, `dob_ffpd`).
 
+pub mod batch;
 pub mod dob;
 pub mod estimator;
 pub mod ffpd;
@@ -24,6 +26,13 @@ use crate::params::PlantParams;
 
 pub use crate::observation::{Measurement, ObservationLayout};
 pub use pid::PForce;
+
+/// A policy acting on a whole batch in one call.
+pub trait BatchPolicy: Send {
+    /// `actions[i]` (fraction of the rated speed) for observation row `i` of `obs`;
+    /// `starts[i]` is true where environment `i`'s episode has just begun.
+    fn act(&mut self, obs: &[f32], starts: &[bool], actions: &mut [f64]) -> Result<()>;
+}
 
 /// A force controller running at a fixed sample time.
 pub trait Controller: Send + Sync {
