@@ -14,6 +14,7 @@
 //! - `residual`: the base controller of a residual environment.
 
 pub mod config;
+pub mod deploy;
 mod estimates;
 mod pretension;
 mod residual;
@@ -197,6 +198,11 @@ impl ForceEnv {
             potential: 0.0,
             needs_reset: true,
         })
+    }
+
+    /// The encoder's output-shaft angle (rad), as the rig's controller reads it.
+    pub fn encoder_angle(&self) -> f64 {
+        self.encoder.output_angle()
     }
 
     /// The configuration.

@@ -59,6 +59,24 @@ impl Shadow {
     }
 }
 
+impl super::config::Residual {
+    /// The command fraction of a residual action `a` added to the base's `base` (fractions of
+    /// the rated speed) at force reading `force` (N): `base + α a`, clipped to [−1, 1] unless
+    /// disabled; `base` alone while the reading is below the gate.
+    #[inline]
+    pub fn command_fraction(&self, base: f64, a: f64, force: f64) -> f64 {
+        if self.gate > 0.0 && force < self.gate {
+            return base;
+        }
+        let total = base + self.scale * a;
+        if self.clip {
+            total.clamp(-1.0, 1.0)
+        } else {
+            total
+        }
+    }
+}
+
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
     /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled; the base
@@ -67,17 +85,7 @@ impl ForceEnv {
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
         match &self.config.residual {
             None => a,
-            Some(r) => {
-                if r.gate > 0.0 && self.info.force_measured < r.gate {
-                    return self.base_next;
-                }
-                let total = self.base_next + r.scale * a;
-                if r.clip {
-                    total.clamp(-1.0, 1.0)
-                } else {
-                    total
-                }
-            }
+            Some(r) => r.command_fraction(self.base_next, a, self.info.force_measured),
         }
     }
 

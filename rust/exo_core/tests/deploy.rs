@@ -1,0 +1,162 @@
+//! The real-time controller against the environment it was trained in: fed an episode's
+//! readings, it gives the episode's commands and observations to the bit (that a step allocates
+//! nothing is in `allocation.rs`).
+
+use exo_core::env::deploy::{RealtimeController, Sample};
+use exo_core::env::{EnvConfig, ForceEnv, ValidConfig};
+use exo_core::learned::{Activation, Layer, Mlp, Squash};
+use exo_core::options::Value;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn config(keywords: &[(&str, Value)], residual: bool) -> ValidConfig {
+    let options: Vec<(String, Value)> = keywords
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.clone()))
+        .collect();
+    EnvConfig::from_keywords(&options, residual).unwrap()
+}
+
+fn residual_config() -> ValidConfig {
+    config(
+        &[
+            ("randomize", Value::Bool(true)),
+            ("base", Value::Str("dob_ffpd_adaptive_robust".into())),
+            ("observe_stiffness", Value::Bool(true)),
+            ("observe_friction", Value::Bool(true)),
+            ("residual_scale", Value::Float(1.0)),
+            ("residual_gate", Value::Float(2.0)),
+            ("episode_seconds", Value::Float(3.0)),
+        ],
+        true,
+    )
+}
+
+/// A 64-64 tanh actor with random weights (large enough that its actions matter).
+fn actor(inputs: usize, seed: u64) -> Mlp {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut layer = |n_in: usize, n_out: usize, act, scale: f32| {
+        let w = (0..n_in * n_out)
+            .map(|_| rng.random_range(-scale..scale))
+            .collect();
+        let b = (0..n_out).map(|_| rng.random_range(-0.1..0.1)).collect();
+        Layer::new(w, n_in, b, act).unwrap()
+    };
+    let layers = vec![
+        layer(inputs, 64, Activation::Tanh, 0.5),
+        layer(64, 64, Activation::Tanh, 0.3),
+        layer(64, 1, Activation::Identity, 0.3),
+    ];
+    Mlp::new(layers, None, Squash::Clip).unwrap()
+}
+
+fn sample(env: &ForceEnv) -> Sample {
+    let info = env.info();
+    Sample {
+        force: info.force_measured,
+        speed: info.speed_measured,
+        angle: env.encoder_angle(),
+        command: info.command,
+    }
+}
+
+/// Steps `env` with actions from `act` and `controller` on the same readings; checks that the
+/// controller's observation and command are the environment's each step.
+fn replay(
+    mut env: ForceEnv,
+    mut controller: RealtimeController,
+    seed: u64,
+    mut act: impl FnMut(&[f32]) -> f64,
+) -> usize {
+    let mut obs = vec![0.0f32; env.layout().dim()];
+    env.reset(Some(seed), &[], &mut obs).unwrap();
+    let period = env.reference().period().unwrap_or(env.params().gait_period);
+    controller
+        .set_reference(env.reference().clone(), period)
+        .unwrap();
+    let mut command = controller.start(&sample(&env)).unwrap();
+    let mut steps = 0;
+    loop {
+        assert_eq!(
+            controller.observation(),
+            &obs[..],
+            "observation at step {steps}"
+        );
+        let out = env.step(act(&obs), &mut obs).unwrap();
+        steps += 1;
+        // Without command latency the servo held the command of the step.
+        assert_eq!(env.info().command, command, "command at step {steps}");
+        if out.terminated || out.truncated {
+            return steps;
+        }
+        command = controller.step(&sample(&env)).unwrap();
+    }
+}
+
+#[test]
+fn the_residual_controller_gives_the_environments_commands_to_the_bit() {
+    let config = residual_config();
+    let dim = config.observation_dim();
+    for seed in [3, 4] {
+        let mut mlp = actor(dim, seed);
+        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
+        let env = ForceEnv::new(config.clone()).unwrap();
+        let steps = replay(env, controller, seed, |obs| {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            f64::from(a[0])
+        });
+        assert_eq!(steps, 3000);
+    }
+}
+
+#[test]
+fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
+    let plain = config(
+        &[
+            ("randomize", Value::Bool(true)),
+            ("observe_travel", Value::Bool(true)),
+            ("episode_seconds", Value::Float(2.0)),
+        ],
+        false,
+    );
+    let mut mlp = actor(plain.observation_dim(), 9);
+    let controller = RealtimeController::learned(mlp.clone(), plain.clone()).unwrap();
+    replay(
+        ForceEnv::new(plain.clone()).unwrap(),
+        controller,
+        9,
+        |obs| {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            f64::from(a[0])
+        },
+    );
+    let controller = RealtimeController::preset("dob_ffpd", &[], plain.clone()).unwrap();
+    let mut policy = exo_core::control::preset::build("dob_ffpd", 1e-3, &[]).unwrap();
+    let layout = plain.layout().clone();
+    policy.reset();
+    replay(ForceEnv::new(plain).unwrap(), controller, 11, |obs| {
+        f64::from(policy.action(&layout.decode(obs)) as f32)
+    });
+}
+
+#[test]
+fn what_cannot_run_on_a_rig_is_refused_with_the_reason() {
+    let plain = config(&[], false);
+    let err = RealtimeController::preset("dob_ffpd_oracle", &[], plain.clone()).unwrap_err();
+    assert!(err.to_string().contains("oracle"), "{err}");
+    let err = RealtimeController::learned(actor(3, 0), plain.clone()).unwrap_err();
+    assert!(err.to_string().contains("observations"), "{err}");
+    let repeat = config(&[("action_repeat", Value::Int(2))], false);
+    let err = RealtimeController::preset("pd", &[], repeat).unwrap_err();
+    assert!(err.to_string().contains("action_repeat"), "{err}");
+    let mut c = RealtimeController::preset("pd", &[], plain).unwrap();
+    assert!(c.step(&Sample::default()).is_err(), "step before start");
+    let bad = Sample {
+        force: f64::NAN,
+        ..Sample::default()
+    };
+    let err = c.start(&bad).unwrap_err();
+    assert!(err.to_string().contains("sample.force"), "{err}");
+}
