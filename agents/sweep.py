@@ -6,8 +6,9 @@
 
 Each trial trains (``agents.train.train``) the :class:`agents.config.TrainConfig` of its
 algorithm, environment, overrides and seed, reports every validation evaluation to Ray Tune as
-it goes, then evaluates the final model on the held-out test set (``agents.evaluate``) and
-reports that; a trial's ``config.yml`` records it as started by ``exo-sweep``. Results land in
+it goes, then evaluates the final model on the held-out test set (``agents.evaluate``; through
+its export in Rust, ``run/export``, for a policy ``exo-export`` takes) and reports that; a
+trial's ``config.yml`` records it as started by ``exo-sweep``. Results land in
 ``<out>/<name>/``: ``trials.csv`` (one row per trial), ``results.csv`` and ``results.md`` (one
 row per configuration: mean and 95 % Student-t interval over seeds), each trial's run folder
 under ``runs/`` and, per configuration, the best seed (by final validation return, never by the
@@ -324,11 +325,12 @@ def run_trial(config: dict[str, Any]) -> None:
         )
         # A trial killed before its first checkpoint starts again: its folder is its own.
         train.train(run, out, overwrite=True, **common)
-    policy = evaluate.load_policy(str(out / MODEL_FILE))
+    policy, runtime = test_policy(out)
     result = evaluate.evaluate(policy, config["test_episodes"])
     saved = TrainConfig.load(out / CONFIG_FILE)
     tune.report(
         {
+            "test_runtime": runtime,
             "timesteps": saved.timesteps,
             "test_rmse": result["rmse"]["mean"],
             "test_max_error": result["max_error"]["mean"],
@@ -340,11 +342,24 @@ def run_trial(config: dict[str, Any]) -> None:
     )
 
 
+def test_policy(run: Path) -> tuple[Any, str]:
+    """The policy a trial's test evaluates and where it runs: the trained model exported into
+    ``run/export`` and stepped in Rust (``rust``; the episodes run inside Rust, without torch),
+    or through torch (``torch``) for a model the export refuses (another policy class)."""
+    from agents import evaluate, export
+
+    try:
+        export.export(str(run / MODEL_FILE), run / "export")
+    except export.ExportError:
+        return evaluate.load_policy(str(run / MODEL_FILE)), "torch"
+    return evaluate.load_policy(f"rust:{run / 'export'}"), "rust"
+
+
 def summarise(trials: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
     """Writes ``trials.csv``, ``results.csv`` and ``results.md``; returns the result rows."""
     keys = ["configuration", "algo", "env_id", "seed", "overrides", "timesteps", "test_rmse",
-            "test_max_error", "test_terminations", "wall_time_s", "best_validation_return",
-            "status", "run"]  # fmt: skip
+            "test_max_error", "test_terminations", "test_runtime", "wall_time_s",
+            "best_validation_return", "status", "run"]  # fmt: skip
     with (out / "trials.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, lineterminator="\n", extrasaction="ignore")
         w.writeheader()
@@ -430,6 +445,7 @@ def collect(result_grid: Any) -> list[dict[str, Any]]:
                 "test_rmse": metrics.get("test_rmse", np.nan),
                 "test_max_error": metrics.get("test_max_error", np.nan),
                 "test_terminations": metrics.get("test_terminations", 0),
+                "test_runtime": metrics.get("test_runtime", ""),
                 "wall_time_s": metrics.get("wall_time_s", np.nan),
                 "best_validation_return": _best_validation(result),
                 "status": status,

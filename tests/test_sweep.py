@@ -36,6 +36,9 @@ def test_a_two_trial_sweep_writes_its_table_and_best_models_and_resumes(tmp_path
     trials = list(csv.DictReader((out / "trials.csv").open()))
     assert len(trials) == 2 and {t["status"] for t in trials} == {"ok"}
     assert all(float(t["test_rmse"]) > 0 and int(t["timesteps"]) >= 512 for t in trials)
+    # The test set ran through each trial's export, in Rust.
+    assert {t["test_runtime"] for t in trials} == {"rust"}
+    assert all((Path(t["run"]) / "export" / "manifest.json").is_file() for t in trials)
     # Each trial trained the TrainConfig of its grid point (no command line in between).
     for t in trials:
         config = TrainConfig.load(Path(t["run"]) / "config.yml")
