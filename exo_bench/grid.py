@@ -27,7 +27,7 @@ from exo_env import param_specs, training_ranges
 from exo_env.seeds import GRID_SEED
 
 #: Reference profiles a grid may use (the gait ones have a cycle; the others do not).
-REFERENCES = (*GAIT_REFERENCES, "multisine", "sweep", "step")
+REFERENCES = (*GAIT_REFERENCES, "multisine", "random_gait", "sweep", "step")
 
 
 @dataclass

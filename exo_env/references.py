@@ -18,6 +18,7 @@ REFERENCE_NAMES = (
     "sweep",
     "step",
     "multisine",
+    "random_gait",
     "constant",
     "table",
     "csv",

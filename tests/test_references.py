@@ -23,6 +23,7 @@ def profile(reference, times, seed=0):
         "sweep",
         "step",
         "multisine",
+        "random_gait",
         {"name": "knee", "period": 1.1, "scale": 0.8},
         {"name": "sweep", "f0": 0.5, "f1": 3.0, "duration": 4.0, "amplitude": 20.0, "offset": 40.0},
         {"name": "table", "times": [0.0, 0.3, 0.6, 1.0], "values": [5.0, 50.0, 20.0, 5.0]},
@@ -70,6 +71,37 @@ def test_multisine_is_redrawn_each_episode_but_seeded():
     c = env.reference_values(t)
     assert not np.allclose(a, b)
     np.testing.assert_array_equal(a, c)
+
+
+@pytest.mark.parametrize("reference", ["multisine", "random_gait"])
+def test_random_profiles_are_redrawn_each_episode_but_seeded(reference):
+    env = BowdenForceEnv(reference=reference, pretension=False)
+    t = np.linspace(0, 2, 50)
+    env.reset(seed=5)
+    a = env.reference_values(t)
+    env.reset()
+    b = env.reference_values(t)
+    env.reset(seed=5)
+    c = env.reference_values(t)
+    assert not np.allclose(a, b)
+    np.testing.assert_array_equal(a, c)
+
+
+def test_random_gaits_are_periodic_gait_profiles_on_the_pretension():
+    env = BowdenForceEnv(
+        reference={"name": "random_gait", "peaks": 2, "amplitude_high": 60.0},
+        pretension=False,
+    )
+    for seed in range(20):
+        env.reset(seed=seed)
+        period = env.unwrapped._core.period
+        assert 0.95 <= period <= 1.35
+        t = np.arange(0.0, period, 1e-4)
+        f = env.reference_values(t)[:, 0]
+        np.testing.assert_allclose(env.reference_values(t + period)[:, 0], f, atol=1e-9)
+        assert f.min() >= 5.0 - 1e-9 and f.max() <= 5.0 + 60.0 * (1 + 1e-3)
+        peaks = [i for i in range(1, len(f) - 1) if f[i] > f[i - 1] and f[i] >= f[i + 1]]
+        assert 1 <= len(peaks) <= 2
 
 
 def test_csv_profile_is_loaded_and_smoothed(tmp_path):

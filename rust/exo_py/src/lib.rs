@@ -258,10 +258,11 @@ impl CoreEnv {
         self.env.config().step_seconds()
     }
 
-    /// Period of the reference (or the gait period) used for the phase observation (s).
+    /// This episode's reference period (or its gait period for a profile without one) used for
+    /// the phase observation (s); before the first reset, the configuration's.
     #[getter]
     fn period(&self) -> f64 {
-        self.env.config().period()
+        self.env.period()
     }
 
     /// This episode's physical parameters.

@@ -18,7 +18,7 @@ use crate::control::{preset, Controller, Measurement};
 use crate::error::{check_range, Error, Result};
 use crate::learned::Mlp;
 use crate::observation::{Quantities, RATED_SPEED};
-use crate::reference::{Reference, ReferenceSpec};
+use crate::reference::Reference;
 
 /// One control period's readings on the rig.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -144,15 +144,12 @@ impl RealtimeController {
             ));
         }
         let estimates = OnlineEstimates::new(&config)?;
-        let reference = match &config.reference {
-            ReferenceSpec::Fixed(r) => r.clone(),
-            ReferenceSpec::Multisine { .. } => {
-                return Err(Error::invalid(
-                    "reference",
-                    "a multisine is drawn per episode; give the controller a fixed reference",
-                ))
-            }
-        };
+        let reference = config.reference.fixed().cloned().ok_or_else(|| {
+            Error::invalid(
+                "reference",
+                "a random profile is drawn per episode; give the controller a fixed reference",
+            )
+        })?;
         let period = reference.period().unwrap_or(config.params.gait_period);
         let base_slot = match policy {
             Policy::Learned { base: Some(_), .. } => config.layout().index("base_command"),

@@ -164,10 +164,12 @@ impl ForceEnv {
         let plant = Plant::new(&params, config.physics_dt())?;
         let base_slot = config.layout().index("base_command");
         let estimates = estimates::OnlineEstimates::new(&config)?;
-        let reference = match &config.reference {
-            ReferenceSpec::Fixed(r) => r.clone(),
-            ReferenceSpec::Multisine { .. } => Reference::Constant(0.0),
-        };
+        // A random reference is drawn at each reset.
+        let reference = config
+            .reference
+            .fixed()
+            .cloned()
+            .unwrap_or(Reference::Constant(0.0));
         Ok(Self {
             base,
             estimates,
@@ -175,7 +177,7 @@ impl ForceEnv {
             scratch: vec![0.0; config.observation_dim()],
             encoder: Encoder::new(&params, 0.0),
             latency: DelayLine::new(0, 0.0),
-            period: params.gait_period,
+            period: config.period(),
             max_steps: config.max_steps(),
             master: ChaCha8Rng::seed_from_u64(0),
             rng: ChaCha8Rng::seed_from_u64(0),
@@ -218,6 +220,12 @@ impl ForceEnv {
     /// This episode's parameters.
     pub fn params(&self) -> &PlantParams {
         &self.params
+    }
+
+    /// This episode's reference period, or its gait period for a profile without one (s): the
+    /// period of the phase observation.
+    pub fn period(&self) -> f64 {
+        self.period
     }
 
     /// The plant (for inspection in tests and tools).

@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{Peak, Reference, GAIT_PERIOD};
+use super::{Peak, RandomGait, Reference, GAIT_PERIOD};
 use crate::error::{check_range, Error, Result};
 use crate::options::{check_keys, entry, wrong_type, Bounds, OptionValue, Value};
 
@@ -17,6 +17,7 @@ pub const REFERENCE_NAMES: &[&str] = &[
     "sweep",
     "step",
     "multisine",
+    "random_gait",
     "constant",
     "table",
 ];
@@ -34,6 +35,8 @@ pub enum ReferenceSpec {
         amplitude: f64,
         offset: f64,
     },
+    /// A new random gait profile every episode, drawn from the episode's generator.
+    RandomGait(RandomGait),
 }
 
 impl ReferenceSpec {
@@ -48,6 +51,15 @@ impl ReferenceSpec {
                 amplitude,
                 offset,
             } => Reference::multisine(*components, *f_low, *f_high, *amplitude, *offset, rng),
+            Self::RandomGait(g) => Reference::random_gait(g, rng),
+        }
+    }
+
+    /// The profile of every episode, if it is the same every episode.
+    pub fn fixed(&self) -> Option<&Reference> {
+        match self {
+            Self::Fixed(r) => Some(r),
+            Self::Multisine { .. } | Self::RandomGait(_) => None,
         }
     }
 
@@ -61,7 +73,7 @@ impl ReferenceSpec {
     pub fn period(&self) -> Option<f64> {
         match self {
             Self::Fixed(r) => r.period(),
-            Self::Multisine { .. } => None,
+            Self::Multisine { .. } | Self::RandomGait(_) => None,
         }
     }
 
@@ -69,7 +81,7 @@ impl ReferenceSpec {
     pub fn natural_duration(&self) -> Option<f64> {
         match self {
             Self::Fixed(r) => r.natural_duration(),
-            Self::Multisine { .. } => None,
+            Self::Multisine { .. } | Self::RandomGait(_) => None,
         }
     }
 
@@ -161,6 +173,41 @@ impl ReferenceSpec {
                 // Validate once now rather than at the first reset.
                 spec.validate()?;
                 spec
+            }
+            "random_gait" => {
+                keys(&[
+                    "peaks",
+                    "period_low",
+                    "period_high",
+                    "width_low",
+                    "width_high",
+                    "amplitude_low",
+                    "amplitude_high",
+                    "base",
+                ])?;
+                let d = RandomGait::default();
+                let peaks = num("peaks", d.peaks as f64)?;
+                if peaks.fract() != 0.0 || !(1.0..=64.0).contains(&peaks) {
+                    return Err(Error::invalid(
+                        "reference['peaks']",
+                        format!("{peaks} must be a whole number in [1, 64]"),
+                    ));
+                }
+                let g = RandomGait {
+                    peaks: peaks as usize,
+                    period: (
+                        num("period_low", d.period.0)?,
+                        num("period_high", d.period.1)?,
+                    ),
+                    width: (num("width_low", d.width.0)?, num("width_high", d.width.1)?),
+                    amplitude: (
+                        num("amplitude_low", d.amplitude.0)?,
+                        num("amplitude_high", d.amplitude.1)?,
+                    ),
+                    base: num("base", d.base)?,
+                };
+                g.validate()?;
+                Self::RandomGait(g)
             }
             "constant" => {
                 keys(&["value"])?;
@@ -263,6 +310,8 @@ impl OptionValue for ReferenceSpec {
                 .find(|(_, p)| p == r)
                 .map_or(Value::Map(Vec::new()), |(n, _)| Value::Str((*n).into())),
             Self::Multisine { .. } => Value::Str("multisine".into()),
+            Self::RandomGait(g) if *g == RandomGait::default() => Value::Str("random_gait".into()),
+            Self::RandomGait(_) => Value::Map(Vec::new()),
         }
     }
 }
@@ -307,6 +356,70 @@ mod tests {
         };
         assert_eq!(g.period, 2.3);
         assert_eq!(g.peaks[0].center, knee.peaks[0].center * 2.0);
+    }
+
+    #[test]
+    fn random_gaits_differ_per_draw_and_stay_within_their_ranges() {
+        let spec =
+            ReferenceSpec::from_value("reference", &Value::Str("random_gait".into())).unwrap();
+        assert_eq!(spec.to_value(), Value::Str("random_gait".into()));
+        assert_eq!(spec.period(), None);
+        let d = RandomGait::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut counts = [0usize; 4];
+        let mut periods = Vec::new();
+        for _ in 0..400 {
+            let Reference::Gait(g) = spec.instantiate(&mut rng).unwrap() else {
+                panic!("a gait")
+            };
+            assert!((d.period.0..=d.period.1).contains(&g.period));
+            assert!((1..=d.peaks).contains(&g.peaks.len()));
+            counts[g.peaks.len()] += 1;
+            periods.push(g.period);
+            for p in &g.peaks {
+                assert!((0.0..g.period).contains(&p.center));
+                assert!(p.width >= d.width.0 && p.width <= d.width.1.min(g.period / 12.0));
+                assert!(p.amplitude <= d.amplitude.1);
+            }
+            // Overlapping peaks are scaled so that the profile stays within the height range.
+            let top = (0..20_000)
+                .map(|i| Reference::Gait(g.clone()).value(i as f64 * g.period / 20_000.0))
+                .fold(f64::MIN, f64::max);
+            assert!(
+                top - d.base <= d.amplitude.1 * (1.0 + 1e-3),
+                "rise {}",
+                top - d.base
+            );
+        }
+        // Every peak count is drawn, and the periods spread over their range.
+        assert!(counts[1..].iter().all(|&c| c > 80), "{counts:?}");
+        let (lo, hi) = periods
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+        assert!(lo < d.period.0 + 0.02 && hi > d.period.1 - 0.02);
+    }
+
+    #[test]
+    fn random_gait_ranges_are_checked_by_name() {
+        let err = |pairs: &[(&str, Value)]| {
+            let mut all = vec![("name", Value::Str("random_gait".into()))];
+            all.extend_from_slice(pairs);
+            ReferenceSpec::from_value("reference", &map(&all))
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err(&[("peaks", Value::Int(0))]).contains("reference['peaks']"));
+        assert!(err(&[("period_low", Value::Float(2.0))]).contains("reference['period_high']"));
+        assert!(err(&[("width_low", Value::Float(0.2))]).contains("reference['width_high']"));
+        assert!(err(&[
+            ("width_low", Value::Float(0.09)),
+            ("width_high", Value::Float(0.2))
+        ])
+        .contains("reference['width_low']"));
+        assert!(
+            err(&[("amplitude_high", Value::Float(-1.0))]).contains("reference['amplitude_high']")
+        );
+        assert!(err(&[("speed", Value::Int(1))]).contains("unknown reference key `speed`"));
     }
 
     #[test]
