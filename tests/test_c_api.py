@@ -21,10 +21,15 @@ EXPORT = ROOT / "agents" / "pretrained" / "residual_ppo_adaptive" / "export"
 def example(tmp_path_factory) -> Path:
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc, "a C compiler (cc) is needed to build the C example"
+    # The debug build with every feature, as `make test-rust` leaves it (so that `make test`
+    # does not build the workspace a third time); the example's timings are the release
+    # build's (docs/deployment.md).
     subprocess.run(
-        ["cargo", "build", "--release", "--quiet", "-p", "exo_ffi"], cwd=ROOT, check=True
+        ["cargo", "build", "--quiet", "--workspace", "--lib", "--all-features"],
+        cwd=ROOT,
+        check=True,
     )
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release"
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "debug"
     out = tmp_path_factory.mktemp("c") / "residual_loop"
     source = FFI / "examples" / "residual_loop.c"
     flags = ["-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(FFI / "include")]
