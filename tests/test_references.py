@@ -60,19 +60,6 @@ def test_knee_has_three_peaks_of_rising_frequency_on_the_pretension():
     np.testing.assert_allclose(profile("knee", t + 1.15), profile("knee", t), atol=1e-9)
 
 
-def test_multisine_is_redrawn_each_episode_but_seeded():
-    env = BowdenForceEnv(reference="multisine", pretension=False)
-    t = np.linspace(0, 2, 50)
-    env.reset(seed=5)
-    a = env.reference_values(t)
-    env.reset()
-    b = env.reference_values(t)
-    env.reset(seed=5)
-    c = env.reference_values(t)
-    assert not np.allclose(a, b)
-    np.testing.assert_array_equal(a, c)
-
-
 @pytest.mark.parametrize("reference", ["multisine", "random_gait"])
 def test_random_profiles_are_redrawn_each_episode_but_seeded(reference):
     env = BowdenForceEnv(reference=reference, pretension=False)
