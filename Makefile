@@ -25,7 +25,14 @@ $(VENV)/.built: $(VENV)/.venv $(RUST_SOURCES) pyproject.toml
 
 build: $(VENV)/.built
 
-test: test-rust lint test-python
+# The Rust checks (debug builds) run beside the extension's release build and the Python lint
+# (its link-time optimisation keeps one core busy for minutes); then the Python tests, spread
+# over PYTEST_WORKERS processes (`pytest` alone runs them in one).
+PYTEST_WORKERS ?= 2
+
+test:
+	$(MAKE) --no-print-directory --output-sync=line -j2 test-rust lint
+	$(MAKE) --no-print-directory test-python
 
 test-rust: $(VENV)/.venv
 	cargo fmt --all -- --check
@@ -40,7 +47,7 @@ miri:
 	MIRIFLAGS="-Zmiri-ignore-leaks -Zmiri-many-seeds=0..64" cargo +nightly miri test -p exo_core --lib scheduler::tests::helpers_on_plain_threads
 
 test-python: build
-	$(PY) -m pytest
+	$(PY) -m pytest --numprocesses $(PYTEST_WORKERS) --dist loadgroup
 
 PY_SOURCES := exo_env baselines agents benchmarks exo_bench tests
 

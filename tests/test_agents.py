@@ -421,6 +421,7 @@ def _edited_copy(run, tmp_path, old: str, new: str):
     return out
 
 
+@pytest.mark.xdist_group("ppo_run")
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
@@ -445,6 +446,7 @@ def test_an_invalid_config_yml_is_a_usage_error_naming_the_key(
         assert f"{str(out / 'config.yml')!r}: {message}" in error, error
 
 
+@pytest.mark.xdist_group("ppo_run")
 def test_a_model_of_another_algorithm_than_its_config_says_is_named(ppo_run, tmp_path, capsys):
     out = _edited_copy(ppo_run, tmp_path, "algo: ppo", "algo: sac")
     config = repr(str(out / "config.yml"))

@@ -4,7 +4,6 @@ against the simulated rig; its episodes are the Python environment's, to roundin
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -16,24 +15,36 @@ ROOT = Path(__file__).resolve().parents[1]
 FFI = ROOT / "rust" / "exo_ffi"
 EXPORT = ROOT / "agents" / "pretrained" / "residual_ppo_adaptive" / "export"
 
+pytestmark = pytest.mark.xdist_group("c_example")  # one build of the example
+
 
 @pytest.fixture(scope="module")
 def example(tmp_path_factory) -> Path:
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc, "a C compiler (cc) is needed to build the C example"
-    # The debug build with every feature, as `make test-rust` leaves it (so that `make test`
-    # does not build the workspace a third time); the example's timings are the release
-    # build's (docs/deployment.md).
-    subprocess.run(
-        ["cargo", "build", "--quiet", "--workspace", "--lib", "--all-features"],
+    # The static library of the test build `make test-rust` leaves (`cargo test --all-features`,
+    # the same command, so that `make test` builds nothing here); the example's timings are the
+    # release build's (docs/deployment.md).
+    built = subprocess.run(
+        ["cargo", "test", "--all-features", "--no-run", "--quiet", "--message-format=json"],
         cwd=ROOT,
         check=True,
+        capture_output=True,
+        text=True,
     )
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "debug"
+    (library,) = {
+        Path(name)
+        for line in built.stdout.splitlines()
+        if line.startswith("{")
+        for message in [json.loads(line)]
+        if message.get("reason") == "compiler-artifact" and message["target"]["name"] == "exo"
+        for name in message["filenames"]
+        if name.endswith("libexo.a")
+    }
     out = tmp_path_factory.mktemp("c") / "residual_loop"
     source = FFI / "examples" / "residual_loop.c"
     flags = ["-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(FFI / "include")]
-    libraries = ["-L", str(target), "-l:libexo.a", "-lm", "-lpthread", "-ldl"]
+    libraries = [str(library), "-lm", "-lpthread", "-ldl"]
     subprocess.run([cc, *flags, str(source), *libraries, "-o", str(out)], check=True)
     return out
 

@@ -15,14 +15,30 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# One core install for the module: under pytest-xdist (`--dist loadgroup`, as `make test` runs
+# it) its tests stay on one worker.
+pytestmark = pytest.mark.xdist_group("core_install")
+
 
 @pytest.fixture(scope="module")
 def core_venv(tmp_path_factory) -> Path:
     dist = tmp_path_factory.mktemp("dist")
     maturin = Path(sys.executable).with_name("maturin")
     env = {**os.environ, "PYO3_PYTHON": sys.executable}
+    # The wheel of the release build `make build` leaves (same profile and features, so cargo
+    # rebuilds nothing; the `testing` feature adds only fault-injection hooks, which nothing here
+    # calls): what is checked is the wheel's tag and the core install's dependencies.
     subprocess.run(
-        [str(maturin), "build", "--release", "--quiet", "--out", str(dist)],
+        [
+            str(maturin),
+            "build",
+            "--release",
+            "--features",
+            "testing",
+            "--quiet",
+            "--out",
+            str(dist),
+        ],
         cwd=ROOT,
         env=env,
         check=True,

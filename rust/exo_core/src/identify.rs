@@ -70,13 +70,21 @@ impl Default for IdentifySettings {
     }
 }
 
-fn filtered(signal: &[f64], tf: &TransferFunction, dt: f64) -> Vec<f64> {
+/// Samples filtered between two looks at the interruption poll (a record may hold millions).
+const POLL_CHUNK: usize = 1 << 14;
+
+fn filtered(signal: &[f64], tf: &TransferFunction, dt: f64, poll: &mut Poll) -> Result<Vec<f64>> {
     let mut f = Iir::tustin(tf, dt);
-    signal.iter().map(|&x| f.step(x)).collect()
+    let mut out = Vec::with_capacity(signal.len());
+    for chunk in signal.chunks(POLL_CHUNK) {
+        poll.check()?;
+        out.extend(chunk.iter().map(|&x| f.step(x)));
+    }
+    Ok(out)
 }
 
 /// Output of `g / (s² + b s + c)` driven by `u` (Tustin), started at rest.
-fn simulate(u: &[f64], g: f64, b: f64, c: f64, dt: f64) -> Vec<f64> {
+fn simulate(u: &[f64], g: f64, b: f64, c: f64, dt: f64, poll: &mut Poll) -> Result<Vec<f64>> {
     filtered(
         u,
         &TransferFunction {
@@ -84,6 +92,7 @@ fn simulate(u: &[f64], g: f64, b: f64, c: f64, dt: f64) -> Vec<f64> {
             den: vec![c, b, 1.0],
         },
         dt,
+        poll,
     )
 }
 
@@ -106,40 +115,77 @@ fn shifted(u: &[f64], samples: f64) -> Vec<f64> {
         .collect()
 }
 
-fn fit(u: &[f64], y: &[f64], dt: f64, lambda: f64, start: usize) -> Option<(f64, f64, f64)> {
-    let den = lag_power(1.0 / lambda, 2);
-    let base = |num: Vec<f64>| TransferFunction {
+/// The measured speed through the state-variable filter and its products with `s` and `s²`
+/// (the same for every delay tried).
+struct FilteredSpeed {
+    y0: Vec<f64>,
+    y1: Vec<f64>,
+    y2: Vec<f64>,
+}
+
+fn state_variable_filter(lambda: f64, num: Vec<f64>) -> TransferFunction {
+    TransferFunction {
         num,
-        den: den.clone(),
-    };
-    let y0 = filtered(y, &base(vec![1.0]), dt);
-    let y1 = filtered(y, &base(vec![0.0, 1.0]), dt);
-    let y2 = filtered(y, &base(vec![0.0, 0.0, 1.0]), dt);
-    let u0 = filtered(u, &base(vec![1.0]), dt);
-    let rows = y.len() - start;
+        den: lag_power(1.0 / lambda, 2),
+    }
+}
+
+impl FilteredSpeed {
+    fn new(y: &[f64], dt: f64, lambda: f64, poll: &mut Poll) -> Result<Self> {
+        let base = |num| state_variable_filter(lambda, num);
+        Ok(Self {
+            y0: filtered(y, &base(vec![1.0]), dt, poll)?,
+            y1: filtered(y, &base(vec![0.0, 1.0]), dt, poll)?,
+            y2: filtered(y, &base(vec![0.0, 0.0, 1.0]), dt, poll)?,
+        })
+    }
+}
+
+/// The least-squares fit of the filtered regression for command `u`; `Ok(None)` where it has
+/// no solution.
+fn fit(
+    u: &[f64],
+    y: &FilteredSpeed,
+    dt: f64,
+    lambda: f64,
+    start: usize,
+    poll: &mut Poll,
+) -> Result<Option<(f64, f64, f64)>> {
+    let u0 = filtered(u, &state_variable_filter(lambda, vec![1.0]), dt, poll)?;
+    let rows = u.len() - start;
     let a = DMatrix::from_fn(rows, 3, |r, col| {
         let i = r + start;
         match col {
-            0 => -y1[i],
-            1 => -y0[i],
+            0 => -y.y1[i],
+            1 => -y.y0[i],
             _ => u0[i],
         }
     });
-    let rhs = DVector::from_fn(rows, |r, _| y2[r + start]);
-    let solution = a.svd(true, true).solve(&rhs, 1e-12).ok()?;
-    Some((solution[0], solution[1], solution[2]))
+    let rhs = DVector::from_fn(rows, |r, _| y.y2[r + start]);
+    poll.check()?;
+    let Ok(solution) = a.svd(true, true).solve(&rhs, 1e-12) else {
+        return Ok(None);
+    };
+    Ok(Some((solution[0], solution[1], solution[2])))
 }
 
 /// Output-error iterations after the least-squares start.
 const OE_ITERATIONS: usize = 20;
 
 /// Sum of squared output errors after `start`.
-fn output_error(u: &[f64], y: &[f64], (b, c, g): (f64, f64, f64), dt: f64, start: usize) -> f64 {
-    simulate(u, g, b, c, dt)[start..]
+fn output_error(
+    u: &[f64],
+    y: &[f64],
+    (b, c, g): (f64, f64, f64),
+    dt: f64,
+    start: usize,
+    poll: &mut Poll,
+) -> Result<f64> {
+    Ok(simulate(u, g, b, c, dt, poll)?[start..]
         .iter()
         .zip(&y[start..])
         .map(|(s, m)| (m - s) * (m - s))
-        .sum()
+        .sum())
 }
 
 /// Refines `(b, c, g)` by Gauss–Newton on the output error (Levenberg-damped, each step kept
@@ -152,15 +198,15 @@ fn refine_output_error(
     start: usize,
     poll: &mut Poll,
 ) -> Result<(f64, f64, f64)> {
-    let mut cost = output_error(u, y, theta, dt, start);
+    let mut cost = output_error(u, y, theta, dt, start, poll)?;
     let mut damping = 1e-6;
     for _ in 0..OE_ITERATIONS {
         poll.check()?;
         let (b, c, g) = theta;
         let den = vec![c, b, 1.0];
-        let sim = simulate(u, g, b, c, dt);
+        let sim = simulate(u, g, b, c, dt, poll)?;
         // Sensitivities of y = g/(s² + bs + c)·u: ∂y/∂b = −s y/D, ∂y/∂c = −y/D, ∂y/∂g = y/g.
-        let per_den = |num: Vec<f64>| {
+        let mut per_den = |num: Vec<f64>| {
             filtered(
                 &sim,
                 &TransferFunction {
@@ -168,10 +214,11 @@ fn refine_output_error(
                     den: den.clone(),
                 },
                 dt,
+                poll,
             )
         };
-        let db = per_den(vec![0.0, -1.0]);
-        let dc = per_den(vec![-1.0]);
+        let db = per_den(vec![0.0, -1.0])?;
+        let dc = per_den(vec![-1.0])?;
         let rows = y.len() - start;
         let j = DMatrix::from_fn(rows, 3, |r, col| {
             let i = r + start;
@@ -196,7 +243,7 @@ fn refine_output_error(
             };
             let next = (b + step[0], c + step[1], g + step[2]);
             let next_cost = if next.0 > 0.0 && next.1 > 0.0 && next.2.is_finite() {
-                output_error(u, y, next, dt, start)
+                output_error(u, y, next, dt, start, poll)?
             } else {
                 f64::INFINITY
             };
@@ -275,9 +322,12 @@ pub fn identify_velocity_loop(
             "the measured speed is identically zero",
         ));
     }
-    let residual = |u: &[f64], (b, c, g): (f64, f64, f64)| {
-        (output_error(u, speed, (b, c, g), dt, start) / (speed.len() - start) as f64).sqrt()
-            / measured_rms
+    let residual = |u: &[f64], (b, c, g): (f64, f64, f64), poll: &mut Poll| -> Result<f64> {
+        Ok(
+            (output_error(u, speed, (b, c, g), dt, start, poll)? / (speed.len() - start) as f64)
+                .sqrt()
+                / measured_rms,
+        )
     };
     // The delay by least squares over the grid (the biased fit still places the delay well),
     // then the output-error fit at that delay.
@@ -289,6 +339,7 @@ pub fn identify_velocity_loop(
         (MAX_DELAY_GRID, span / MAX_DELAY_GRID as f64)
     };
     let mut poll = Poll::every(1);
+    let filtered_speed = FilteredSpeed::new(speed, dt, settings.filter_corner, &mut poll)?;
     let mut best: Option<(f64, (f64, f64, f64), f64)> = None;
     for k in 0..=steps {
         poll.check()?;
@@ -298,13 +349,21 @@ pub fn identify_velocity_loop(
             k as f64 * spacing
         };
         let u = shifted(command, samples);
-        let Some(theta) = fit(&u, speed, dt, settings.filter_corner, start) else {
+        let Some(theta) = fit(
+            &u,
+            &filtered_speed,
+            dt,
+            settings.filter_corner,
+            start,
+            &mut poll,
+        )?
+        else {
             continue;
         };
         if !(theta.0 > 0.0 && theta.1 > 0.0 && theta.2.is_finite()) {
             continue;
         }
-        let err = residual(&u, theta);
+        let err = residual(&u, theta, &mut poll)?;
         if best.is_none_or(|(_, _, e)| err < e) {
             best = Some((samples, theta, err));
         }
@@ -322,7 +381,7 @@ pub fn identify_velocity_loop(
         b,
         c,
         delay: samples * dt,
-        residual: residual(&u, (b, c, g)),
+        residual: residual(&u, (b, c, g), &mut poll)?,
     })
 }
 
@@ -344,7 +403,7 @@ mod tests {
             .iter()
             .map(|&s| 4.71 * (tau * (s + 3.25 * s * s)).sin())
             .collect();
-        let clean = simulate(&shifted(&u, delay / dt), g, b, c, dt);
+        let clean = simulate(&shifted(&u, delay / dt), g, b, c, dt, &mut Poll::new()).unwrap();
         let noise = Normal::new(0.0, 0.05).unwrap();
         for seed in 0..4 {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -367,7 +426,15 @@ mod tests {
             .iter()
             .map(|&s| 4.71 * (tau * (s + 0.5 * s * s)).sin())
             .collect();
-        let y = simulate(&shifted(&u, delay / dt), 23490.0, 198.1, 23520.0, dt);
+        let y = simulate(
+            &shifted(&u, delay / dt),
+            23490.0,
+            198.1,
+            23520.0,
+            dt,
+            &mut Poll::new(),
+        )
+        .unwrap();
         (t, u, y)
     }
 
@@ -395,7 +462,11 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let y: Vec<f64> = clean.iter().map(|v| v + noise.sample(&mut rng)).collect();
             let id = identify_velocity_loop(&t, &u, &y, &settings).unwrap();
-            let (b, c, g) = fit(&u, &y, 1e-3, settings.filter_corner, start).unwrap();
+            let mut poll = Poll::new();
+            let speed = FilteredSpeed::new(&y, 1e-3, settings.filter_corner, &mut poll).unwrap();
+            let (b, c, g) = fit(&u, &speed, 1e-3, settings.filter_corner, start, &mut poll)
+                .unwrap()
+                .unwrap();
             for k in 0..3 {
                 mean[k] += [id.g, id.b, id.c][k] / truth[k] / seeds as f64;
                 mean_ls[k] += [g, b, c][k] / truth[k] / seeds as f64;
