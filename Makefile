@@ -37,7 +37,7 @@ test:
 test-rust: $(VENV)/.venv
 	cargo fmt --all -- --check
 	cargo clippy --all-targets --all-features -- -D warnings
-	cargo test --all-features
+	MAKEFLAGS= cargo test --all-features
 
 # The batch scheduler's safety argument under Miri (rust/exo_core/src/scheduler.rs): every
 # scheduler test on rayon's pool under Tree Borrows, then the board on plain threads under
@@ -55,7 +55,7 @@ lint: build
 	$(VENV)/bin/ruff check $(PY_SOURCES)
 	$(VENV)/bin/ruff format --check $(PY_SOURCES)
 	$(VENV)/bin/mypy
-	$(PY) -m mypy.stubtest exo_env._core
+	$(PY) -m mypy.stubtest exo_env._core --mypy-config-file pyproject.toml
 
 # The main job: the learning-versus-classical benchmark on its default setting (results/default/).
 bench: build
