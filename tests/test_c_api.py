@@ -32,14 +32,13 @@ def example(tmp_path_factory) -> Path:
         capture_output=True,
         text=True,
     )
+    messages = [json.loads(line) for line in built.stdout.splitlines()]
     (library,) = {
         Path(name)
-        for line in built.stdout.splitlines()
-        if line.startswith("{")
-        for message in [json.loads(line)]
-        if message.get("reason") == "compiler-artifact" and message["target"]["name"] == "exo"
+        for message in messages
+        if message["reason"] == "compiler-artifact"
         for name in message["filenames"]
-        if name.endswith("libexo.a")
+        if Path(name).name == "libexo.a"
     }
     out = tmp_path_factory.mktemp("c") / "residual_loop"
     source = FFI / "examples" / "residual_loop.c"

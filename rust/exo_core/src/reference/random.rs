@@ -5,6 +5,9 @@ use rand::{Rng, RngExt};
 use super::{Gait, Peak, Reference, PRETENSION};
 use crate::error::{check_range, Error, Result};
 
+/// Most peaks a random gait cycle may have.
+pub const MAX_PEAKS: usize = 64;
+
 /// The distribution of [`Reference::random_gait`]: ranges `(low, high)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RandomGait {
@@ -38,12 +41,12 @@ impl Default for RandomGait {
 impl RandomGait {
     /// Checks every range (named as the `reference` dict's keys).
     pub fn validate(&self) -> Result<()> {
-        if !(1..=64).contains(&self.peaks) {
+        if !(1..=MAX_PEAKS).contains(&self.peaks) {
             return Err(Error::OutOfRange {
                 name: "reference['peaks']".into(),
                 value: self.peaks as f64,
                 min: 1.0,
-                max: 64.0,
+                max: MAX_PEAKS as f64,
             });
         }
         let pair = |name: &str, (lo, hi): (f64, f64), min: f64, max: f64| -> Result<()> {

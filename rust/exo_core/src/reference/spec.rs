@@ -4,6 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::random::MAX_PEAKS;
 use super::{Peak, RandomGait, Reference, GAIT_PERIOD};
 use crate::error::{check_range, Error, Result};
 use crate::options::{check_keys, entry, wrong_type, Bounds, OptionValue, Value};
@@ -187,10 +188,10 @@ impl ReferenceSpec {
                 ])?;
                 let d = RandomGait::default();
                 let peaks = num("peaks", d.peaks as f64)?;
-                if peaks.fract() != 0.0 || !(1.0..=64.0).contains(&peaks) {
+                if peaks.fract() != 0.0 || !(1.0..=MAX_PEAKS as f64).contains(&peaks) {
                     return Err(Error::invalid(
                         "reference['peaks']",
-                        format!("{peaks} must be a whole number in [1, 64]"),
+                        format!("{peaks} must be a whole number in [1, {MAX_PEAKS}]"),
                     ));
                 }
                 let g = RandomGait {
