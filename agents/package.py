@@ -57,11 +57,14 @@ def evaluate_reference(
     config: TrainConfig, episodes: int, preset: str = REFERENCE
 ) -> dict[str, Any]:
     """A classical preset (DOB+FFPD by default) on the test set, in the agent's environment
-    keywords but for the residual's."""
+    keywords but for the residual's and the other controller keywords
+    (:data:`exo_env.options.AGENT_KEYWORDS`: the preset runs as in the benchmark, without the
+    agent's payout limit or action repeat)."""
     from exo_env import BowdenForceEnv
+    from exo_env.options import AGENT_KEYWORDS
 
     plain = BowdenForceEnv.default_keywords()
-    kwargs = {k: v for k, v in config.env_kwargs.items() if k in plain}
+    kwargs = {k: v for k, v in config.env_kwargs.items() if k in plain and k not in AGENT_KEYWORDS}
     policy = dataclasses.replace(baseline_policy(preset), env_kwargs=kwargs)
     return evaluate(policy, episodes)
 
@@ -104,22 +107,52 @@ def reference_entry(base: dict[str, Any]) -> dict[str, Any]:
     return {k: base[k] for k in ("rmse", "max_error", "safety_terminations")}
 
 
-def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
+#: Which model of a run is evaluated and shipped: the final one, or the validation callback's
+#: best (``best_model.zip``, the checkpoint with the best validation return).
+SELECTIONS = ("final", "best")
+BEST_MODEL_FILE = "best_model.zip"
+
+
+def selected(run: Path, select: str) -> tuple[Path, float, int]:
+    """The model of ``run`` that ``select`` picks, its validation return and the environment
+    steps at which it was saved."""
+    log = np.load(run / "eval" / "evaluations.npz")
+    returns = log["results"].mean(axis=1)
+    i = int(np.argmax(returns)) if select == "best" else len(returns) - 1
+    model = run / (BEST_MODEL_FILE if select == "best" else MODEL_FILE)
+    return model, float(returns[i]), int(log["timesteps"][i])
+
+
+def package(
+    runs: list[Path], name: str, out: Path, episodes: int = 64, select: str = "final"
+) -> dict:
     """Evaluates ``runs`` (seeds of one configuration) on the test set beside DOB+FFPD and
-    writes the best one by final validation return to ``out`` with its model card; returns the
-    summary (also in ``out/results.json``)."""
+    writes the best one by validation return to ``out`` with its model card; returns the
+    summary (also in ``out/results.json``). ``select`` is ``"final"`` (each run's final
+    model) or ``"best"`` (each run's checkpoint with the best validation return)."""
+    if select not in SELECTIONS:
+        raise ValueError(f"select must be one of {SELECTIONS}, got {select!r}")
     rows = []
     for run in runs:
-        result = evaluate(load_policy(str(run / MODEL_FILE)), episodes)
+        model, validation, steps = selected(run, select)
+        result = evaluate(load_policy(str(model)), episodes)
         config = TrainConfig.load(run / CONFIG_FILE)
-        validation = float(np.load(run / "eval" / "evaluations.npz")["results"][-1].mean())
-        rows.append({"run": run, "config": config, "test": result, "validation": validation})
+        rows.append(
+            {
+                "run": run,
+                "model": model,
+                "config": config,
+                "test": result,
+                "validation": validation,
+                "selected_at": steps,
+            }
+        )
     base = evaluate_reference(rows[0]["config"], episodes)
     best = max(rows, key=lambda r: r["validation"])
     corrected = own_base(best["config"])
     out.mkdir(parents=True, exist_ok=True)
     run = best["run"]
-    shutil.copy(run / MODEL_FILE, out / MODEL_FILE)
+    shutil.copy(best["model"], out / MODEL_FILE)
     shutil.copy(run / CONFIG_FILE, out / CONFIG_FILE)
     if (run / NORMALIZER_FILE).is_file():
         shutil.copy(run / NORMALIZER_FILE, out / NORMALIZER_FILE)
@@ -131,7 +164,11 @@ def package(runs: list[Path], name: str, out: Path, episodes: int = 64) -> dict:
         "shipped_run": run.name,
         "test_episodes": episodes,
         "dob_ffpd": reference_entry(base),
-        "seeds": [seed_entry(r["config"], r["test"], base) for r in rows],
+        "seeds": [
+            {**seed_entry(r["config"], r["test"], base), "selected_at": r["selected_at"]}
+            for r in rows
+        ],
+        "selection": select,
     }
     if corrected is not None:
         theirs = evaluate_reference(best["config"], episodes, corrected)
@@ -183,6 +220,23 @@ def observation_names(config: TrainConfig) -> list[str]:
         env.close()
 
 
+def model_selection(summary: dict[str, Any], config: TrainConfig) -> str:
+    """The card's line on how the shipped model was chosen."""
+    if summary.get("selection", "final") == "final":
+        return (
+            "- **Model selection**: none beyond the run itself; the shipped seed is the one with "
+            "the best final validation return (validation seeds from 10⁹)."
+        )
+    steps = ", ".join(f"seed {s['seed']}: {s['selected_at']}" for s in summary["seeds"])
+    return (
+        "- **Model selection**: each seed's checkpoint with the best validation return "
+        f"(`best_model.zip`: {config.eval_episodes} validation episodes, seeds from 10⁹, every "
+        f"{config.eval_freq} steps; saved at {steps} environment steps), and the shipped seed "
+        "the one whose checkpoint scored "
+        "best; the test episodes took no part."
+    )
+
+
 def card(summary: dict[str, Any], config: TrainConfig) -> str:
     """The model card of ``summary`` (``results.json``) for the shipped run's ``config``."""
     name, episodes = summary["name"], summary["test_episodes"]
@@ -226,8 +280,7 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "- **Training data**: randomised episodes of the knee profile, every physical parameter "
         "drawn per episode from the training ranges of `docs/model.md`; training environment "
         f"`i` of seed `s` starts from seed {summary.get('training_seeds', '`s·10⁴ + i`')}.",
-        "- **Model selection**: none beyond the run itself; the shipped seed is the one with the "
-        "best final validation return (validation seeds from 10⁹).",
+        model_selection(summary, config),
         f"- **Evaluation**: {episodes} held-out test episodes (seeds from 2·10⁹), the same "
         "conditions for every policy (`python -m agents.evaluate MODEL --episodes "
         f"{episodes}`).",
@@ -282,6 +335,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--episodes", type=int, default=64, help="test episodes (at least 1)")
     p.add_argument(
+        "--select",
+        choices=SELECTIONS,
+        default="final",
+        help="each run's final model, or its checkpoint with the best validation return",
+    )
+    p.add_argument(
         "--refresh", action="store_true", help="evaluate the agent in the folder again (no runs)"
     )
     args = p.parse_args(argv)
@@ -300,7 +359,11 @@ def main(argv: list[str] | None = None) -> None:
     else:
         if not args.runs:
             p.error("name the runs to package (or --refresh a shipped agent)")
-        package(args.runs, args.name, folder, args.episodes)
+        if args.select == "best":
+            for run in args.runs:
+                if not (run / BEST_MODEL_FILE).is_file():
+                    p.error(f"{run} has no {BEST_MODEL_FILE} (--select best)")
+        package(args.runs, args.name, folder, args.episodes, args.select)
     print((folder / "README.md").read_text())
 
 

@@ -26,6 +26,7 @@ AGENT_KEYWORDS = (
     "observe_travel",
     "observe_stiffness",
     "observe_friction",
+    "payout_limit",
     "base",
     "base_settings",
     "residual_scale",

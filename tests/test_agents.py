@@ -608,3 +608,26 @@ def test_validation_logs_force_rmse_and_max_error_beside_the_reward(tmp_path):
         assert [e.step for e in logged] == list(data["timesteps"])
         np.testing.assert_allclose([e.value for e in logged], data[key].mean(axis=1), rtol=1e-6)
     assert len(events.Scalars("eval/mean_reward")) == 2
+
+
+@pytest.mark.xdist_group("ppo_run")
+def test_packaging_the_best_validation_checkpoint_ships_it_and_says_so(ppo_run, tmp_path):
+    import json
+
+    import numpy as np
+
+    from agents.package import package
+
+    out = tmp_path / "card"
+    summary = package([ppo_run], "mine", out, episodes=2, select="best")
+    log = np.load(ppo_run / "eval" / "evaluations.npz")
+    best = int(np.argmax(log["results"].mean(axis=1)))
+    assert (out / "model.zip").read_bytes() == (ppo_run / "best_model.zip").read_bytes()
+    assert summary["selection"] == "best"
+    assert summary["seeds"][0]["selected_at"] == int(log["timesteps"][best])
+    assert json.loads((out / "results.json").read_text())["selection"] == "best"
+    card = (out / "README.md").read_text()
+    assert "checkpoint with the best validation return" in card
+    assert f"seed 1: {int(log['timesteps'][best])}" in card
+    with pytest.raises(ValueError, match="select must be one of"):
+        package([ppo_run], "mine", out, episodes=2, select="last")

@@ -326,3 +326,36 @@ def test_the_slack_potential_telescopes_and_rewards_the_way_back():
     assert -1.0 in signs[:150] and 1.0 in signs[150:]  # letting out costs, taking up pays
     # Telescoping: the sum is the potential at the end, −c·max(0, −travel).
     assert total == pytest.approx(-2.0 * max(0.0, -float(obs[travel])), rel=1e-5, abs=1e-9)
+
+
+def test_the_payout_limit_stops_paying_out_and_leaves_pulling_alone():
+    kwargs = dict(randomize=True, episode_seconds=0.4, observe_travel=True)
+    limited = gym.make(ENV_ID, payout_limit=0.2, **kwargs)
+    plain = gym.make(ENV_ID, **kwargs)
+    limited.reset(seed=8)
+    plain.reset(seed=8)
+    travel = limited.unwrapped.observation_names.index("travel")
+    lowest = {"limited": 0.0, "plain": 0.0}
+    before = 0.0  # the travel the step's command is decided on
+    held = 0
+    for i in range(400):
+        a = np.array([-1.0 if i < 300 else 0.3], np.float32)
+        obs_l, *_, info_l = limited.step(a)
+        obs_p, *_, info_p = plain.step(a)
+        lowest["limited"] = min(lowest["limited"], float(obs_l[travel]))
+        lowest["plain"] = min(lowest["plain"], float(obs_p[travel]))
+        if before > -0.2 or a[0] > 0:
+            # Above the stop a command passes as it is, and so does pulling at it.
+            assert info_l["command"] == pytest.approx(float(a[0]) * exo_env.RATED_SPEED)
+        else:
+            assert info_l["command"] == 0.0  # paying out at the stop is held at zero
+            held += 1
+        before = float(obs_l[travel])
+    assert held > 200
+    assert lowest["plain"] < -5.0
+    # 0.1 s of pulling takes the limited cable taut again; the free one stays slack.
+    assert info_l["force"] > 5.0 and info_p["force"] == 0.0
+    # Past the stop by the servo's stopping distance from the rated speed, no more.
+    assert -0.2 - 0.5 < lowest["limited"] <= -0.2
+    with pytest.raises(ValueError, match=r"payout_limit.*0 <= payout_limit <= 1000"):
+        gym.make(ENV_ID, payout_limit=-0.1)

@@ -853,6 +853,12 @@ def at_root(monkeypatch, tmp_path):
         shutil.rmtree(ROOT / folder, ignore_errors=True)
 
 
+#: The cases make scratch folders at the repository root (SCRATCH): the tests that run them
+#: share one pytest-xdist worker, so that no two make or remove the same folder at once.
+SCRATCH_GROUP = pytest.mark.xdist_group("errors_scratch")
+
+
+@SCRATCH_GROUP
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_bad_input_raises_a_clear_error(case, at_root, capsys):
     _, message = raised(case, capsys)
@@ -889,6 +895,7 @@ def render(messages: dict[str, tuple[str, str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+@SCRATCH_GROUP
 def test_docs_errors_md_is_the_catalogue(at_root, capsys):
     messages = {}
     for case in CASES:

@@ -45,6 +45,10 @@ exo_env/BowdenForce-v0:
   env_kwargs:
     randomize: true
     observe_travel: true      # how far a slack cable has been let out
+    # A payout stop 0.5 rad (15 mm of cable) past the end of pre-tension, beyond the least
+    # travel of every classical preset (P: -0.37 rad over 32 validation episodes): without it
+    # one seed in three let out 45 rad and never found the force again (docs/agents.md).
+    payout_limit: 0.5
   learning_rate: 1.0e-4       # 3e-4 (with or without target_kl) reached PD's return, then collapsed
   target_kl: 0.02
   n_steps: 256

@@ -142,6 +142,62 @@ fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
 }
 
 #[test]
+fn the_payout_limit_holds_a_paying_out_agent_and_replays_to_the_bit() {
+    let keywords = |limit: Option<f64>| {
+        let mut k = vec![
+            ("randomize", Value::Bool(true)),
+            ("observe_travel", Value::Bool(true)),
+            ("episode_seconds", Value::Float(1.0)),
+        ];
+        if let Some(l) = limit {
+            k.push(("payout_limit", Value::Float(l)));
+        }
+        config(&k, false)
+    };
+    // An actor that always pays out at 0.6 of the rated speed.
+    let pay_out = |dim: usize| {
+        let layer = Layer::new(vec![0.0; dim], dim, vec![-0.6], Activation::Identity).unwrap();
+        Mlp::new(vec![layer], None, Squash::Clip).unwrap()
+    };
+    let least_travel = |config: ValidConfig| {
+        let mut env = ForceEnv::new(config).unwrap();
+        let mut obs = vec![0.0f32; env.layout().dim()];
+        env.reset(Some(5), &[], &mut obs).unwrap();
+        let origin = env.encoder_angle();
+        let mut least = f64::INFINITY;
+        loop {
+            let out = env.step(-0.6, &mut obs).unwrap();
+            least = least.min(env.encoder_angle() - origin);
+            if out.terminated || out.truncated {
+                return least;
+            }
+        }
+    };
+    let limit = 0.05;
+    let free = least_travel(keywords(None));
+    let held = least_travel(keywords(Some(limit)));
+    assert!(
+        free < -10.0 * limit,
+        "without the limit the cable pays out: {free}"
+    );
+    // Past the limit by at most the servo's stopping distance: 20 ms at the paying-out speed
+    // (the 5 ms delay and the loop's time constant, 1/b̂ ≈ 5 ms, with margin).
+    let stopping = 0.6 * exo_core::observation::RATED_SPEED * 0.02;
+    assert!(
+        held <= -limit && held > -limit - stopping,
+        "the travel stops at the limit: {held} (free {free})"
+    );
+    let limited = keywords(Some(limit));
+    let mut mlp = pay_out(limited.observation_dim());
+    let controller = RealtimeController::learned(mlp.clone(), limited.clone()).unwrap();
+    replay(ForceEnv::new(limited).unwrap(), controller, 5, |obs| {
+        let mut a = [0.0f32];
+        mlp.act_batch(obs, &mut a).unwrap();
+        f64::from(a[0])
+    });
+}
+
+#[test]
 fn what_cannot_run_on_a_rig_is_refused_with_the_reason() {
     let plain = config(&[], false);
     let err = RealtimeController::preset("dob_ffpd_oracle", &[], plain.clone()).unwrap_err();

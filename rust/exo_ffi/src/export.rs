@@ -186,6 +186,7 @@ impl Export {
                 !exo_core::env::config::Residual::NAMES.contains(&k.as_str())
                     && !k.starts_with("observe_")
                     && k != "preview"
+                    && k != "payout_limit"
             })
             .cloned()
             .collect();

@@ -143,6 +143,12 @@ crate::options_table! {
         /// potential-based shaping (Ng et al. 1999) that telescopes over an episode, so that it
         /// changes what pays only by rewarding the way back from a slack cable.
         slack_potential: f64 = 0.0, Bounds::range(0.0, 1.0e3), "1/rad";
+        /// Most cable the motor may pay out past the end of pre-tension, as encoder travel
+        /// (rad at the output shaft; `None`: no limit): while the travel is at or below
+        /// `−payout_limit`, a command to pay out more is held at zero, as a rig's payout stop
+        /// would hold it. A slack cable then stays within reach of the motor (an agent that has
+        /// let out metres of cable sees no force, whatever it does, for seconds).
+        payout_limit: Option<f64> = None, Bounds::range(0.0, 1.0e3), "rad";
         /// Horizons of the reference preview.
         preview: Vec<f64> = vec![0.01, 0.05, 0.1],
             Bounds { max_len: MAX_PREVIEW, ..Bounds::range(0.0, 10.0) }, "s";
@@ -340,6 +346,16 @@ impl EnvConfig {
             config: self,
             layout,
         })))
+    }
+
+    /// The command fraction `fraction` after the payout limit, at encoder travel `travel` (rad
+    /// since the end of pre-tension): held at zero where it would pay out cable past the limit.
+    #[inline]
+    pub fn limit_payout(&self, fraction: f64, travel: f64) -> f64 {
+        match self.payout_limit {
+            Some(limit) if travel <= -limit => fraction.max(0.0),
+            _ => fraction,
+        }
     }
 
     /// Physics step (s).

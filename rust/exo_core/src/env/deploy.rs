@@ -273,12 +273,14 @@ impl RealtimeController {
     /// The command fraction of the held action (the environment's `command_fraction`).
     fn command_fraction(&self) -> f64 {
         let a = self.action;
-        match (&self.config.residual, &self.policy) {
+        let fraction = match (&self.config.residual, &self.policy) {
             (Some(r), Policy::Learned { base: Some(_), .. }) => {
                 r.command_fraction(self.base_next, a, self.last.force)
             }
             _ => a,
-        }
+        };
+        self.config
+            .limit_payout(fraction, self.last.angle - self.travel_origin)
     }
 
     fn write_obs(&mut self) {

@@ -474,11 +474,17 @@ impl ForceEnv {
         }
     }
 
+    /// The encoder's output-shaft travel since the end of pre-tension (rad).
+    #[inline]
+    pub(super) fn travel(&self) -> f64 {
+        self.encoder.output_angle() - self.travel_origin
+    }
+
     /// The slack potential `−c max(0, −x)` of the travel `x` now (0 without `slack_potential`).
     fn slack_potential(&self) -> f64 {
         let c = self.config.slack_potential;
         if c > 0.0 {
-            -c * (self.travel_origin - self.encoder.output_angle()).max(0.0)
+            -c * (-self.travel()).max(0.0)
         } else {
             0.0
         }
@@ -559,7 +565,7 @@ impl ForceEnv {
             force_measured: info.force_measured,
             speed_measured: info.speed_measured,
             command: info.command,
-            travel: (self.encoder.output_angle() - self.travel_origin),
+            travel: self.travel(),
             phase: self.phase,
             base_command: self.base_next * RATED_SPEED,
             stiffness: self

@@ -80,13 +80,14 @@ impl super::config::Residual {
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
     /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled; the base
-    /// command alone while the force reading is below `residual_gate`).
+    /// command alone while the force reading is below `residual_gate`); then the payout limit.
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
-        match &self.config.residual {
+        let fraction = match &self.config.residual {
             None => a,
             Some(r) => r.command_fraction(self.base_next, a, self.info.force_measured),
-        }
+        };
+        self.config.limit_payout(fraction, self.travel())
     }
 
     /// The base controller's action for an observation, rounded to `f32` as a policy's would be.
