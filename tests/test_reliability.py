@@ -15,8 +15,12 @@ from exo_env import _core
 
 # A child that sends itself SIGINT `delay` seconds into CALL (a statement run after the
 # import), and prints the exception it got with the time from the signal to the exception.
+# It installs Python's own SIGINT handler first: a child of a background job of a
+# non-interactive shell (`make test &` in a script) inherits SIGINT ignored, and Python then
+# installs none, so Ctrl-C would never reach the call.
 CHILD = """
 import os, signal, sys, threading, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 import exo_env._core as c
 {setup}
