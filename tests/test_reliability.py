@@ -391,6 +391,9 @@ def test_a_large_batch_reset_stops_at_ctrl_c_and_asks_for_a_new_reset():
 
 
 def test_a_large_batch_step_stops_at_ctrl_c_and_asks_for_a_reset():
+    # A signal that arrives after a step's last poll (the core polls every 20 ms) is raised by
+    # Python between two steps, with the batch whole: the next step then runs. The child tries
+    # again until a signal lands inside a step, and reports every try.
     setup = """
     n = 200_000
     template = c.CoreEnv()
@@ -398,23 +401,31 @@ def test_a_large_batch_step_stops_at_ctrl_c_and_asks_for_a_reset():
     obs = np.zeros((n, template.observation_dim), np.float32)
     batch.reset(obs, seed=0)
     out = (obs, np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), obs.copy())
-    def steps_then_step():
-        start.append(time.monotonic())
-        try:
-            for _ in range(1000):
+    def tries():
+        for attempt in range(8):
+            if attempt > 0:
+                threading.Thread(target=kill, daemon=True).start()
+            try:
+                while True:
+                    batch.step(np.zeros(n), *out)
+            except KeyboardInterrupt:
+                late = round(time.monotonic() - sent[-1], 3)
+            try:
                 batch.step(np.zeros(n), *out)
-        except KeyboardInterrupt:
-            print("KeyboardInterrupt", round(time.monotonic() - sent[0], 3))
-        batch.step(np.zeros(n), *out)
-    start = []
+                print("between", late, flush=True)
+            except RuntimeError:
+                print("inside", late, flush=True)
+                return
     """
-    code = CHILD.format(setup=textwrap.dedent(setup), call="steps_then_step()", delay=2.0)
+    code = CHILD.format(setup=textwrap.dedent(setup), call="tries()", delay=0.7)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    lines = out.stdout.splitlines()
-    first, late = lines[0].split()
-    assert first == "KeyboardInterrupt" and float(late) < 0.2, out.stdout + out.stderr
-    # Some environments had stepped and others not: the batch asks for a reset.
-    assert lines[1].split()[0] == "RuntimeError", out.stdout
+    lines = [line.split() for line in out.stdout.splitlines()]
+    assert lines and all(float(late) < 0.2 for _, late in lines[:-1]), out.stdout + out.stderr
+    # Every signal is honoured within 0.2 s; one that stopped a step midway (some environments
+    # had stepped and others not) leaves a batch that refuses to step until it is reset.
+    assert [kind for kind, _ in lines[:-2]] == ["between"] * (len(lines) - 2), out.stdout
+    assert lines[-2][0] == "inside" and float(lines[-2][1]) < 0.2, out.stdout
+    assert lines[-1][0] == "finished", out.stdout + out.stderr
 
 
 def test_the_long_stress_run_stops_at_ctrl_c():
