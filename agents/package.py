@@ -232,8 +232,7 @@ def model_selection(summary: dict[str, Any], config: TrainConfig) -> str:
         "- **Model selection**: each seed's checkpoint with the best validation return "
         f"(`best_model.zip`: {config.eval_episodes} validation episodes, seeds from 10⁹, every "
         f"{config.eval_freq} steps; saved at {steps} environment steps), and the shipped seed "
-        "the one whose checkpoint scored "
-        "best; the test episodes took no part."
+        "the one whose checkpoint scored best; the test episodes took no part."
     )
 
 

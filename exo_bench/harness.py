@@ -393,7 +393,7 @@ def run_policy(
         m = int(length[i])
         period = params[i]["gait_period"] if c.reference in GAIT_REFERENCES else None
         # One episode's signals as contiguous copies (a column of the record is strided):
-        # the metrics are the same to the bit and three times faster.
+        # the metrics are the same to the bit, and cheaper on contiguous arrays.
         ref_i, force_i, command_i = (np.ascontiguousarray(x[:m, i]) for x in (ref, force, command))
         metrics = episode_metrics(ref_i, force_i, command_i, dt, period)
         rows.append(
