@@ -31,6 +31,7 @@ AGENT_KEYWORDS = (
     "base_settings",
     "residual_scale",
     "residual_gate",
+    "residual_deadband",
     "observe_base",
     "clip_command",
 )

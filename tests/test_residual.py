@@ -138,6 +138,30 @@ def test_the_gate_leaves_a_slack_cable_to_the_base():
     assert info["command"] == pytest.approx((base + 0.5 * a) * 26.179938779914941, rel=1e-12)
 
 
+def test_the_deadband_leaves_the_base_alone_bit_for_bit_and_passes_larger_actions_on():
+    # Actions within the deadband: the same episode as the base alone, to the bit.
+    banded = BowdenForceResidualEnv(residual_scale=0.5, residual_deadband=0.1)
+    alone = BowdenForceResidualEnv(residual_scale=0.5)
+    obs_b, _ = banded.reset(seed=3)
+    obs_a, _ = alone.reset(seed=3)
+    rng = np.random.default_rng(0)
+    zero = np.zeros(1, dtype=np.float32)
+    for _ in range(300):
+        a = rng.uniform(-0.1, 0.1, size=1).astype(np.float32)
+        obs_b, r_b, _, _, info_b = banded.step(a)
+        obs_a, r_a, _, _, info_a = alone.step(zero)
+        assert np.array_equal(obs_b, obs_a) and info_b["command"] == info_a["command"]
+    # Past it: the excess, rescaled so that a = ±1 still adds the whole α.
+    for a in (0.4, -0.4, 1.0):
+        base = banded.base_command
+        _, _, _, _, info = banded.step(np.full(1, a, dtype=np.float32))
+        x = float(np.float32(a))
+        expected = np.clip(base + 0.5 * np.sign(x) * (abs(x) - 0.1) / 0.9, -1.0, 1.0)
+        assert info["command"] == pytest.approx(expected * 26.179938779914941, rel=1e-12)
+    with pytest.raises(ValueError, match=r"residual_deadband.*0 <= residual_deadband <= 0.9"):
+        BowdenForceResidualEnv(residual_deadband=0.95)
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

@@ -108,3 +108,39 @@ proptest! {
         }
     }
 }
+
+/// A residual configuration with scale 1 and deadband `d`, unclipped.
+fn with_deadband(d: f64) -> exo_core::env::Residual {
+    use exo_core::options::Value;
+    exo_core::env::Residual::from_options(&[
+        ("residual_scale".into(), Value::Float(1.0)),
+        ("residual_deadband".into(), Value::Float(d)),
+        ("clip_command".into(), Value::Bool(false)),
+    ])
+    .unwrap()
+}
+
+proptest! {
+    /// The residual's deadband: the base alone for `|a| ≤ δ`; odd, monotone and never larger
+    /// than the action outside it; the whole range reached at `a = ±1`; continuous at `±δ`.
+    #[test]
+    fn the_residual_deadband_leaves_the_base_alone_inside_and_reaches_the_range(
+        d in 0.0f64..=0.9,
+        a in -1.0f64..=1.0,
+        b in -1.0f64..=1.0,
+        base in -1.5f64..=1.5,
+    ) {
+        let r = with_deadband(d);
+        let past = |x: f64| r.command_fraction(base, x, 10.0) - base;
+        if a.abs() <= d {
+            prop_assert_eq!(r.command_fraction(base, a, 10.0), base);
+        }
+        prop_assert!((past(a) + past(-a)).abs() <= 1e-12);
+        prop_assert!(past(a).abs() <= a.abs() + 1e-12);
+        if a <= b {
+            prop_assert!(past(a) <= past(b) + 1e-12);
+        }
+        prop_assert!((past(1.0) - 1.0).abs() <= 1e-12);
+        prop_assert!(past(d + 1e-9).abs() <= 1e-8);
+    }
+}

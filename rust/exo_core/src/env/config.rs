@@ -80,6 +80,11 @@ crate::options_table! {
         /// Force reading below which the residual is not applied (N; 0: always applied): a
         /// slack cable is left to the base to take up, so that no residual can hold it slack.
         gate as "residual_gate": f64 = 0.0, Bounds::range(0.0, 100.0), "N";
+        /// Deadband `δ` of the action (0: none): an action with `|a| ≤ δ` adds nothing, and a
+        /// larger one adds `sign(a) (|a| − δ) / (1 − δ)` in its place, so that the whole range
+        /// stays reachable. The base alone is a set of actions, not one point, and an agent
+        /// whose action lies a little off zero where its base is good leaves it alone.
+        deadband as "residual_deadband": f64 = 0.0, Bounds::range(0.0, 0.9), "-";
         /// Weight `λ` of the penalty on the residual's harm, `−λ max(0, r_base − r)` per agent
         /// step, where `r` is the step's tracking reward and `r_base` that of a shadow copy of
         /// the episode (same parameters, same sensor noise) driven by the base alone (0: none,

@@ -61,18 +61,30 @@ impl Shadow {
 
 impl super::config::Residual {
     /// The command fraction of a residual action `a` added to the base's `base` (fractions of
-    /// the rated speed) at force reading `force` (N): `base + α a`, clipped to [−1, 1] unless
-    /// disabled; `base` alone while the reading is below the gate.
+    /// the rated speed) at force reading `force` (N): `base + α d(a)`, with `d` the deadband
+    /// ([`Self::past_deadband`]), clipped to [−1, 1] unless disabled; `base` alone while the
+    /// reading is below the gate.
     #[inline]
     pub fn command_fraction(&self, base: f64, a: f64, force: f64) -> f64 {
         if self.gate > 0.0 && force < self.gate {
             return base;
         }
-        let total = base + self.scale * a;
+        let total = base + self.scale * self.past_deadband(a);
         if self.clip {
             total.clamp(-1.0, 1.0)
         } else {
             total
+        }
+    }
+
+    /// The action past the deadband `δ`: `sign(a) max(0, |a| − δ) / (1 − δ)`, zero for
+    /// `|a| ≤ δ`; `a` itself without a deadband.
+    #[inline]
+    pub fn past_deadband(&self, a: f64) -> f64 {
+        if self.deadband > 0.0 {
+            ((a.abs() - self.deadband).max(0.0) / (1.0 - self.deadband)).copysign(a)
+        } else {
+            a
         }
     }
 }
@@ -80,7 +92,8 @@ impl super::config::Residual {
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
     /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled; the base
-    /// command alone while the force reading is below `residual_gate`); then the payout limit.
+    /// command alone while the force reading is below `residual_gate`; past the deadband
+    /// `residual_deadband`); then the payout limit.
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
         let fraction = match &self.config.residual {
