@@ -113,13 +113,25 @@ arrays = st.one_of(
 )
 
 
+#: The most environments a batch may have (`exo_core::batch::MAX_ENVS`).
+MAX_ENVS = 10_000_000
+
+
+def few(n: Any) -> Any:
+    """At most 8 for an allowed batch size, Python's or NumPy's integer alike, so that a valid
+    draw builds quickly (a million environments take seconds); anything else as drawn, too
+    large sizes included (they are refused before anything is allocated)."""
+    integer = isinstance(n, int | np.integer) and not isinstance(n, bool | np.bool_)
+    return type(n)(8) if integer and 8 < n <= MAX_ENVS else n
+
+
 @SCAN
 @given(kw=keywords, n=numbers, seed=numbers, actions=arrays)
 def test_batches_raise_only_ordinary_errors(kw, n, seed, actions):
     env = make(kw)
     if env is None:
         return
-    batch = bounded(lambda: _core.BatchCore(n if not isinstance(n, int) else min(n, 8), env))
+    batch = bounded(lambda: _core.BatchCore(few(n), env))
     if batch is None:
         return
     k = len(batch)
