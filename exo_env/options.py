@@ -32,6 +32,8 @@ AGENT_KEYWORDS = (
     "residual_scale",
     "residual_gate",
     "residual_deadband",
+    "residual_error_floor",
+    "residual_error_window",
     "observe_base",
     "clip_command",
 )

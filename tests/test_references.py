@@ -74,6 +74,26 @@ def test_random_profiles_are_redrawn_each_episode_but_seeded(reference):
     np.testing.assert_array_equal(a, c)
 
 
+def test_a_mixture_gives_each_episode_one_of_its_profiles():
+    t = np.linspace(0.0, 2.0, 50)
+    knee = profile("knee", t)
+    env = BowdenForceEnv(reference={"name": "mixture", "of": ["knee", "multisine"]}, pretension=False)
+    kinds = []
+    for seed in range(30):
+        env.reset(seed=seed)
+        d = env.reference_values(t)
+        kinds.append(np.array_equal(d, knee))
+        if not kinds[-1]:  # a multisine: redrawn each episode, about its 40 N offset
+            assert abs(d[:, 0].mean() - 40.0) < 25.0
+    assert 5 < sum(kinds) < 25
+    env.reset(seed=3)
+    first = env.reference_values(t)
+    env.reset(seed=3)
+    np.testing.assert_array_equal(env.reference_values(t), first)
+    with pytest.raises(ValueError, match=r"unknown reference `kne`"):
+        BowdenForceEnv(reference={"name": "mixture", "of": ["knee", "kne"]})
+
+
 def test_random_gaits_are_periodic_gait_profiles_on_the_pretension():
     env = BowdenForceEnv(
         reference={"name": "random_gait", "peaks": 2, "amplitude_high": 60.0},

@@ -162,6 +162,46 @@ def test_the_deadband_leaves_the_base_alone_bit_for_bit_and_passes_larger_action
         BowdenForceResidualEnv(residual_deadband=0.95)
 
 
+def test_the_supervisor_leaves_a_base_that_tracks_within_its_floor_alone():
+    # A floor no error reaches: any action gives the base-only episode, to the bit.
+    kw = {"residual_scale": 0.5, "randomize": True}
+    held = BowdenForceResidualEnv(residual_error_floor=100.0, **kw)
+    alone = BowdenForceResidualEnv(**kw)
+    obs_h, _ = held.reset(seed=5)
+    obs_a, _ = alone.reset(seed=5)
+    rng = np.random.default_rng(1)
+    zero = np.zeros(1, dtype=np.float32)
+    for _ in range(300):
+        obs_h, _, _, _, info_h = held.step(rng.uniform(-1, 1, size=1).astype(np.float32))
+        obs_a, _, _, _, info_a = alone.step(zero)
+        assert np.array_equal(obs_h, obs_a) and info_h["command"] == info_a["command"]
+    # A floor the errors cross (an agent that pays out): the command is the base's plus
+    # α s a, with s = clamp(ē/e₀ − 1, 0, 1) and ē the running RMS of reference − reading.
+    floor, window = 2.0, 0.05
+    env = BowdenForceResidualEnv(
+        residual_scale=0.5, residual_error_floor=floor, residual_error_window=window
+    )
+    env.reset(seed=2)
+    mean_square, shares = 0.0, []
+    a = float(np.float32(-0.6))
+    for _ in range(400):
+        base = env.base_command
+        share = min(max(np.sqrt(mean_square) / floor - 1.0, 0.0), 1.0)
+        _, _, terminated, truncated, info = env.step(np.full(1, a, dtype=np.float32))
+        expected = np.clip(base + 0.5 * share * a, -1.0, 1.0) * 26.179938779914941
+        assert info["command"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        shares.append(share)
+        e = info["force_ref"] - info["force_measured"]
+        mean_square += min(1e-3 / window, 1.0) * (e * e - mean_square)
+        if terminated or truncated:
+            break
+    assert shares[0] == 0.0 and max(shares) == 1.0 and any(0.0 < s < 1.0 for s in shares)
+    with pytest.raises(ValueError, match=r"residual_error_floor.*0 <= residual_error_floor <= 100"):
+        BowdenForceResidualEnv(residual_error_floor=-1.0)
+    with pytest.raises(ValueError, match=r"residual_error_window.*0.001 <= residual_error_window"):
+        BowdenForceResidualEnv(residual_error_window=0.0)
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

@@ -18,18 +18,21 @@ fn config(keywords: &[(&str, Value)], residual: bool) -> ValidConfig {
 }
 
 fn residual_config() -> ValidConfig {
-    config(
-        &[
-            ("randomize", Value::Bool(true)),
-            ("base", Value::Str("dob_ffpd_adaptive_robust".into())),
-            ("observe_stiffness", Value::Bool(true)),
-            ("observe_friction", Value::Bool(true)),
-            ("residual_scale", Value::Float(1.0)),
-            ("residual_gate", Value::Float(2.0)),
-            ("episode_seconds", Value::Float(3.0)),
-        ],
-        true,
-    )
+    residual_config_with(&[])
+}
+
+fn residual_config_with(extra: &[(&str, Value)]) -> ValidConfig {
+    let mut keywords = vec![
+        ("randomize", Value::Bool(true)),
+        ("base", Value::Str("dob_ffpd_adaptive_robust".into())),
+        ("observe_stiffness", Value::Bool(true)),
+        ("observe_friction", Value::Bool(true)),
+        ("residual_scale", Value::Float(1.0)),
+        ("residual_gate", Value::Float(2.0)),
+        ("episode_seconds", Value::Float(3.0)),
+    ];
+    keywords.extend(extra.iter().cloned());
+    config(&keywords, true)
 }
 
 /// A 64-64 tanh actor with random weights (large enough that its actions matter).
@@ -107,6 +110,47 @@ fn the_residual_controller_gives_the_environments_commands_to_the_bit() {
             f64::from(a[0])
         });
         assert_eq!(steps, 3000);
+    }
+}
+
+#[test]
+fn the_supervisor_runs_in_the_controller_as_in_the_environment() {
+    // A floor the random actor's errors cross: the residual's share rises from zero during the
+    // episode, in the controller on the readings as in the environment.
+    let config = residual_config_with(&[
+        ("residual_error_floor", Value::Float(3.0)),
+        ("residual_error_window", Value::Float(0.2)),
+    ]);
+    let dim = config.observation_dim();
+    for seed in [3, 5] {
+        let mut mlp = actor(dim, seed);
+        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
+        let env = ForceEnv::new(config.clone()).unwrap();
+        let steps = replay(env, controller, seed, |obs| {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            f64::from(a[0])
+        });
+        assert_eq!(steps, 3000);
+        // The supervisor acted: its episode is neither the unsupervised one nor the base's.
+        let mut commands = |config: &ValidConfig, scale: f32| {
+            let mut env = ForceEnv::new(config.clone()).unwrap();
+            let mut obs = vec![0.0f32; env.layout().dim()];
+            env.reset(Some(seed), &[], &mut obs).unwrap();
+            let mut out = Vec::new();
+            loop {
+                let mut a = [0.0f32];
+                mlp.act_batch(&obs, &mut a).unwrap();
+                let step = env.step(f64::from(a[0] * scale), &mut obs).unwrap();
+                out.push(env.info().command);
+                if step.terminated || step.truncated {
+                    return out;
+                }
+            }
+        };
+        let supervised = commands(&config, 1.0);
+        assert_ne!(supervised, commands(&residual_config(), 1.0));
+        assert_ne!(supervised, commands(&config, 0.0));
     }
 }
 

@@ -131,9 +131,9 @@ proptest! {
         base in -1.5f64..=1.5,
     ) {
         let r = with_deadband(d);
-        let past = |x: f64| r.command_fraction(base, x, 10.0) - base;
+        let past = |x: f64| r.command_fraction(base, x, 10.0, 1.0) - base;
         if a.abs() <= d {
-            prop_assert_eq!(r.command_fraction(base, a, 10.0), base);
+            prop_assert_eq!(r.command_fraction(base, a, 10.0, 1.0), base);
         }
         prop_assert!((past(a) + past(-a)).abs() <= 1e-12);
         prop_assert!(past(a).abs() <= a.abs() + 1e-12);
@@ -142,5 +142,60 @@ proptest! {
         }
         prop_assert!((past(1.0) - 1.0).abs() <= 1e-12);
         prop_assert!(past(d + 1e-9).abs() <= 1e-8);
+    }
+}
+
+/// A residual configuration with scale 1, supervisor floor `floor` and window `window`.
+fn with_floor(floor: f64, window: f64) -> exo_core::env::Residual {
+    use exo_core::options::Value;
+    exo_core::env::Residual::from_options(&[
+        ("residual_scale".into(), Value::Float(1.0)),
+        ("residual_error_floor".into(), Value::Float(floor)),
+        ("residual_error_window".into(), Value::Float(window)),
+        ("clip_command".into(), Value::Bool(false)),
+    ])
+    .unwrap()
+}
+
+proptest! {
+    /// The supervisor: the base alone while the running RMS error is at most the floor, the
+    /// whole residual from twice the floor, the share monotone in the error in between; the
+    /// running RMS never exceeds the largest error it was fed.
+    #[test]
+    fn the_supervisor_leaves_a_base_that_tracks_within_its_floor_alone(
+        floor in 0.1f64..=20.0,
+        window in 1.0e-3f64..=5.0,
+        errors in proptest::collection::vec(-60.0f64..=60.0, 1..400),
+        a in -1.0f64..=1.0,
+        base in -1.5f64..=1.5,
+    ) {
+        let r = with_floor(floor, window);
+        let mut s = exo_core::env::Supervisor::default();
+        prop_assert_eq!(s.share(&r), 0.0);
+        let mut largest = 0.0f64;
+        for e in errors {
+            let before = s.rms();
+            s.update(&r, e, 1.0e-3);
+            largest = largest.max(e.abs());
+            prop_assert!(s.rms() <= largest * (1.0 + 1e-12));
+            // The RMS moves towards the new error.
+            prop_assert!((s.rms() - before) * (e.abs() - before) >= -1e-9);
+            let share = s.share(&r);
+            prop_assert!((0.0..=1.0).contains(&share));
+            if s.rms() <= floor {
+                prop_assert_eq!(share, 0.0);
+                prop_assert_eq!(r.command_fraction(base, a, 10.0, share), base);
+            }
+            if s.rms() >= 2.0 * floor {
+                prop_assert_eq!(share, 1.0);
+                prop_assert_eq!(r.command_fraction(base, a, 10.0, share), base + a);
+            }
+        }
+        // Without a floor the share is one whatever the errors.
+        let off = with_floor(0.0, window);
+        let mut s = exo_core::env::Supervisor::default();
+        s.update(&off, 5.0, 1.0e-3);
+        prop_assert_eq!(s.share(&off), 1.0);
+        prop_assert_eq!(s.rms(), 0.0);
     }
 }

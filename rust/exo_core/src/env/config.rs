@@ -91,6 +91,14 @@ crate::options_table! {
         /// and no shadow runs): errors the residual adds over its base cost `1 + λ` times
         /// as much as the ones it removes, so that a correction must pay off where it is made.
         harm as "residual_harm": f64 = 0.0, Bounds::range(0.0, 1.0e3), "-";
+        /// Floor `e₀` of the supervisor (N; 0: none): the residual's share of its action is
+        /// `clamp(ē/e₀ − 1, 0, 1)`, with `ē` the running RMS of the measured tracking error
+        /// (reference minus reading), so that while the base tracks within `e₀` the command
+        /// is the base's alone, bit for bit, and the residual comes in fully at `2 e₀`.
+        error_floor as "residual_error_floor": f64 = 0.0, Bounds::range(0.0, 100.0), "N";
+        /// Time constant of the supervisor's running RMS `ē` (a first-order filter of the
+        /// squared error, updated every control period from zero at the episode's start).
+        error_window as "residual_error_window": f64 = 1.0, Bounds::range(1.0e-3, 100.0), "s";
     }
 }
 

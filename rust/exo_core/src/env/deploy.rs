@@ -14,6 +14,7 @@
 
 use super::config::ValidConfig;
 use super::estimates::OnlineEstimates;
+use super::residual::Supervisor;
 use crate::control::{preset, Controller, Measurement};
 use crate::error::{check_range, Error, Result};
 use crate::learned::Mlp;
@@ -79,6 +80,8 @@ pub struct RealtimeController {
     action: f64,
     last: Sample,
     obs: Vec<f32>,
+    /// The running tracking error of `residual_error_floor`.
+    supervisor: Supervisor,
     started: bool,
 }
 
@@ -157,6 +160,7 @@ impl RealtimeController {
         };
         Ok(Self {
             obs: vec![0.0; config.observation_dim()],
+            supervisor: Supervisor::default(),
             config,
             policy,
             estimates,
@@ -218,6 +222,7 @@ impl RealtimeController {
         if let Some(e) = self.estimates.as_mut() {
             e.reset();
         }
+        self.supervisor.reset();
         self.last = *sample;
         self.started = true;
         self.agent_step()
@@ -237,6 +242,10 @@ impl RealtimeController {
         let ((s, c), (sd, cd)) = (self.phase, self.phase_step);
         self.phase = (s * cd + c * sd, c * cd - s * sd);
         self.reference_now = self.reference.eval(self.time);
+        if let Some(r) = self.config.residual.as_ref() {
+            let measured = self.reference_now[0] - sample.force;
+            self.supervisor.update(r, measured, self.config.control_dt);
+        }
         if let Some(e) = self.estimates.as_mut() {
             e.update(&Measurement {
                 force: sample.force,
@@ -275,7 +284,7 @@ impl RealtimeController {
         let a = self.action;
         let fraction = match (&self.config.residual, &self.policy) {
             (Some(r), Policy::Learned { base: Some(_), .. }) => {
-                r.command_fraction(self.base_next, a, self.last.force)
+                r.command_fraction(self.base_next, a, self.last.force, self.supervisor.share(r))
             }
             _ => a,
         };

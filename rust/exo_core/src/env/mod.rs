@@ -36,6 +36,7 @@ pub use crate::reference::ReferenceSpec;
 pub use config::{
     env_specs, EnvConfig, IntoValidConfig, OptionGroup, Pretension, Residual, ValidConfig,
 };
+pub use residual::Supervisor;
 
 /// What a step reports besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -117,6 +118,8 @@ pub struct ForceEnv {
     base_slot: Option<usize>,
     /// The episode driven by the base alone, with `residual_harm`.
     shadow: Option<Box<residual::Shadow>>,
+    /// The running tracking error of `residual_error_floor`.
+    supervisor: residual::Supervisor,
     /// The slack potential after the last step (`slack_potential`).
     potential: f64,
     needs_reset: bool,
@@ -197,6 +200,7 @@ impl ForceEnv {
             travel_origin: 0.0,
             base_slot,
             shadow,
+            supervisor: residual::Supervisor::default(),
             potential: 0.0,
             needs_reset: true,
         })
@@ -328,6 +332,7 @@ impl ForceEnv {
         if let Some(estimates) = self.estimates.as_mut() {
             estimates.reset();
         }
+        self.supervisor.reset();
         self.write_obs(obs);
         self.observe_base(obs);
         Ok(())
@@ -409,6 +414,10 @@ impl ForceEnv {
                 speed: self.info.speed_measured,
                 command: self.info.command,
             });
+        }
+        if let Some(r) = self.config.residual.as_ref() {
+            let measured = self.info.force_ref - self.info.force_measured;
+            self.supervisor.update(r, measured, self.config.control_dt);
         }
         let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
         self.progress.tracking -= self.config.error_weight * e * e;

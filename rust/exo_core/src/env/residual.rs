@@ -59,17 +59,60 @@ impl Shadow {
     }
 }
 
+/// The supervisor of `residual_error_floor`: the running mean square of the measured tracking
+/// error, from which the residual's share of its action follows
+/// ([`super::config::Residual::error_floor`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Supervisor {
+    mean_square: f64,
+}
+
+impl Supervisor {
+    /// Forgets the episode (the running mean square starts from zero).
+    #[inline]
+    pub fn reset(&mut self) {
+        self.mean_square = 0.0;
+    }
+
+    /// Takes in the measured tracking error `error` (N) of a control period of `dt` seconds.
+    #[inline]
+    pub fn update(&mut self, residual: &super::config::Residual, error: f64, dt: f64) {
+        if residual.error_floor > 0.0 {
+            let k = (dt / residual.error_window).min(1.0);
+            self.mean_square += k * (error * error - self.mean_square);
+        }
+    }
+
+    /// The running RMS of the measured tracking error (N).
+    #[inline]
+    pub fn rms(&self) -> f64 {
+        self.mean_square.sqrt()
+    }
+
+    /// The residual's share of its action, `clamp(ē/e₀ − 1, 0, 1)`; 1 without a floor.
+    #[inline]
+    pub fn share(&self, residual: &super::config::Residual) -> f64 {
+        let floor = residual.error_floor;
+        if floor > 0.0 {
+            (self.rms() / floor - 1.0).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    }
+}
+
 impl super::config::Residual {
     /// The command fraction of a residual action `a` added to the base's `base` (fractions of
-    /// the rated speed) at force reading `force` (N): `base + α d(a)`, with `d` the deadband
-    /// ([`Self::past_deadband`]), clipped to [−1, 1] unless disabled; `base` alone while the
-    /// reading is below the gate.
+    /// the rated speed) at force reading `force` (N), with `share` the supervisor's share of
+    /// the action ([`Supervisor::share`]; 1 without a supervisor): `base + α s d(a)`, with `d`
+    /// the deadband ([`Self::past_deadband`]), clipped to [−1, 1] unless disabled; `base` alone
+    /// while the reading is below the gate or the share is zero.
     #[inline]
-    pub fn command_fraction(&self, base: f64, a: f64, force: f64) -> f64 {
-        if self.gate > 0.0 && force < self.gate {
+    pub fn command_fraction(&self, base: f64, a: f64, force: f64, share: f64) -> f64 {
+        if (self.gate > 0.0 && force < self.gate) || share <= 0.0 {
             return base;
         }
-        let total = base + self.scale * self.past_deadband(a);
+        let total = base + self.scale * share * self.past_deadband(a);
         if self.clip {
             total.clamp(-1.0, 1.0)
         } else {
@@ -91,14 +134,20 @@ impl super::config::Residual {
 
 impl ForceEnv {
     /// The command fraction for the agent's action `a`: `a` itself, or in a residual
-    /// environment the base command plus `α a` (clipped to [−1, 1] unless disabled; the base
+    /// environment the base command plus `α s a` (clipped to [−1, 1] unless disabled; the base
     /// command alone while the force reading is below `residual_gate`; past the deadband
-    /// `residual_deadband`); then the payout limit.
+    /// `residual_deadband`; `s` the supervisor's share, `residual_error_floor`); then the
+    /// payout limit.
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
         let fraction = match &self.config.residual {
             None => a,
-            Some(r) => r.command_fraction(self.base_next, a, self.info.force_measured),
+            Some(r) => r.command_fraction(
+                self.base_next,
+                a,
+                self.info.force_measured,
+                self.supervisor.share(r),
+            ),
         };
         self.config.limit_payout(fraction, self.travel())
     }

@@ -1,7 +1,7 @@
 //! How an environment obtains its reference: [`ReferenceSpec`], built from a name or a dict of
 //! options ([`ReferenceSpec::from_value`]) with every profile's defaults.
 
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::random::MAX_PEAKS;
@@ -21,6 +21,7 @@ pub const REFERENCE_NAMES: &[&str] = &[
     "random_gait",
     "constant",
     "table",
+    "mixture",
 ];
 
 /// How the reference of an episode is obtained.
@@ -38,6 +39,9 @@ pub enum ReferenceSpec {
     },
     /// A new random gait profile every episode, drawn from the episode's generator.
     RandomGait(RandomGait),
+    /// One of several specifications every episode, drawn with equal chances from the
+    /// episode's generator (then the drawn one's own draws, if it is random).
+    Mixture(Vec<ReferenceSpec>),
 }
 
 impl ReferenceSpec {
@@ -53,6 +57,7 @@ impl ReferenceSpec {
                 offset,
             } => Reference::multisine(*components, *f_low, *f_high, *amplitude, *offset, rng),
             Self::RandomGait(g) => Reference::random_gait(g, rng),
+            Self::Mixture(specs) => specs[rng.random_range(0..specs.len())].instantiate(rng),
         }
     }
 
@@ -60,21 +65,26 @@ impl ReferenceSpec {
     pub fn fixed(&self) -> Option<&Reference> {
         match self {
             Self::Fixed(r) => Some(r),
-            Self::Multisine { .. } | Self::RandomGait(_) => None,
+            Self::Multisine { .. } | Self::RandomGait(_) | Self::Mixture(_) => None,
         }
     }
 
-    /// Checks the profile's settings (a random profile is drawn once with a fixed seed).
+    /// Checks the profile's settings (a random profile is drawn once with a fixed seed; each
+    /// of a mixture's specifications is checked).
     pub fn validate(&self) -> Result<()> {
-        self.instantiate(&mut ChaCha8Rng::seed_from_u64(0))
-            .map(|_| ())
+        match self {
+            Self::Mixture(specs) => specs.iter().try_for_each(Self::validate),
+            _ => self
+                .instantiate(&mut ChaCha8Rng::seed_from_u64(0))
+                .map(|_| ()),
+        }
     }
 
     /// Period of the profile, if it has one.
     pub fn period(&self) -> Option<f64> {
         match self {
             Self::Fixed(r) => r.period(),
-            Self::Multisine { .. } | Self::RandomGait(_) => None,
+            Self::Multisine { .. } | Self::RandomGait(_) | Self::Mixture(_) => None,
         }
     }
 
@@ -82,7 +92,7 @@ impl ReferenceSpec {
     pub fn natural_duration(&self) -> Option<f64> {
         match self {
             Self::Fixed(r) => r.natural_duration(),
-            Self::Multisine { .. } | Self::RandomGait(_) => None,
+            Self::Multisine { .. } | Self::RandomGait(_) | Self::Mixture(_) => None,
         }
     }
 
@@ -210,6 +220,30 @@ impl ReferenceSpec {
                 g.validate()?;
                 Self::RandomGait(g)
             }
+            "mixture" => {
+                keys(&["of"])?;
+                let label = "reference['of']";
+                let specs = match entry(options, "of") {
+                    Some(Value::List(items)) if !items.is_empty() => items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| Self::from_value(&format!("{label}[{i}]"), v))
+                        .collect::<Result<Vec<_>>>()?,
+                    Some(Value::List(_)) => {
+                        return Err(Error::invalid(label, "needs at least one profile"))
+                    }
+                    Some(other) => {
+                        return Err(wrong_type(label, "a list of profiles", other));
+                    }
+                    None => {
+                        return Err(Error::invalid(
+                            "reference 'mixture'",
+                            "needs `of`: a list of profiles (names or dicts)",
+                        ))
+                    }
+                };
+                Self::Mixture(specs)
+            }
             "constant" => {
                 keys(&["value"])?;
                 let value = num("value", 5.0)?;
@@ -312,7 +346,7 @@ impl OptionValue for ReferenceSpec {
                 .map_or(Value::Map(Vec::new()), |(n, _)| Value::Str((*n).into())),
             Self::Multisine { .. } => Value::Str("multisine".into()),
             Self::RandomGait(g) if *g == RandomGait::default() => Value::Str("random_gait".into()),
-            Self::RandomGait(_) => Value::Map(Vec::new()),
+            Self::RandomGait(_) | Self::Mixture(_) => Value::Map(Vec::new()),
         }
     }
 }
@@ -447,5 +481,62 @@ mod tests {
         assert!(err(map(&[("name", Value::Str("gait".into()))])).contains("needs `peaks`"));
         assert!(err(map(&[("name", Value::Str("table".into()))])).contains("needs `times`"));
         assert!(err(Value::Int(3)).contains("got int"));
+    }
+
+    #[test]
+    fn a_mixture_draws_each_of_its_profiles_and_names_a_bad_one() {
+        let spec = ReferenceSpec::from_value(
+            "reference",
+            &map(&[
+                ("name", Value::Str("mixture".into())),
+                (
+                    "of",
+                    Value::List(vec![
+                        Value::Str("knee".into()),
+                        map(&[
+                            ("name", Value::Str("multisine".into())),
+                            ("amplitude", Value::Float(10.0)),
+                        ]),
+                    ]),
+                ),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(spec.period(), None);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut counts = [0usize; 2];
+        for _ in 0..200 {
+            match spec.instantiate(&mut rng).unwrap() {
+                r if r == Reference::knee() => counts[0] += 1,
+                Reference::Multisine(_) => counts[1] += 1,
+                other => panic!("not one of the mixture's profiles: {other:?}"),
+            }
+        }
+        assert!(counts.iter().all(|&c| c > 70), "{counts:?}");
+        // The same generator gives the same draws.
+        let draw = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            (0..5)
+                .map(|_| spec.instantiate(&mut rng).unwrap().value(0.3))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(draw(4), draw(4));
+        let err = |v: Value| {
+            ReferenceSpec::from_value("reference", &v)
+                .unwrap_err()
+                .to_string()
+        };
+        let mixture = |of: Value| map(&[("name", Value::Str("mixture".into())), ("of", of)]);
+        assert!(err(mixture(Value::List(vec![]))).contains("needs at least one profile"));
+        assert!(err(mixture(Value::Int(2))).contains("reference['of']"));
+        assert!(err(mixture(Value::List(vec![
+            Value::Str("knee".into()),
+            map(&[
+                ("name", Value::Str("constant".into())),
+                ("value", Value::Float(2e4))
+            ]),
+        ])))
+        .contains("reference['value'] = 20000 is out of range"));
+        assert!(err(map(&[("name", Value::Str("mixture".into()))])).contains("needs `of`"));
     }
 }
