@@ -415,10 +415,7 @@ impl ForceEnv {
                 command: self.info.command,
             });
         }
-        if let Some(r) = self.config.residual.as_ref() {
-            let measured = self.info.force_ref - self.info.force_measured;
-            self.supervisor.update(r, measured, self.config.control_dt);
-        }
+        self.supervise();
         let e = (self.info.force_ref - self.info.force) / self.config.force_scale;
         self.progress.tracking -= self.config.error_weight * e * e;
         if self.info.force > self.config.safety_force {

@@ -152,6 +152,15 @@ impl ForceEnv {
         self.config.limit_payout(fraction, self.travel())
     }
 
+    /// Takes the control period's measured tracking error into the supervisor.
+    #[inline]
+    pub(super) fn supervise(&mut self) {
+        if let Some(r) = self.config.residual.as_ref() {
+            let measured = self.info.force_ref - self.info.force_measured;
+            self.supervisor.update(r, measured, self.config.control_dt);
+        }
+    }
+
     /// The base controller's action for an observation, rounded to `f32` as a policy's would be.
     pub(super) fn base_action(&mut self, obs: &[f32]) -> f64 {
         let m = self.config.layout().decode(obs);
