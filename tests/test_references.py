@@ -77,7 +77,9 @@ def test_random_profiles_are_redrawn_each_episode_but_seeded(reference):
 def test_a_mixture_gives_each_episode_one_of_its_profiles():
     t = np.linspace(0.0, 2.0, 50)
     knee = profile("knee", t)
-    env = BowdenForceEnv(reference={"name": "mixture", "of": ["knee", "multisine"]}, pretension=False)
+    env = BowdenForceEnv(
+        reference={"name": "mixture", "of": ["knee", "multisine"]}, pretension=False
+    )
     kinds = []
     for seed in range(30):
         env.reset(seed=seed)
