@@ -96,20 +96,24 @@ fn replay(
     }
 }
 
+/// Replays a random actor (seeded by `seed`) in the environment and the controller of
+/// `config`; returns the episode's steps.
+fn replay_actor(config: &ValidConfig, seed: u64) -> usize {
+    let mut mlp = actor(config.observation_dim(), seed);
+    let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
+    let env = ForceEnv::new(config.clone()).unwrap();
+    replay(env, controller, seed, |obs| {
+        let mut a = [0.0f32];
+        mlp.act_batch(obs, &mut a).unwrap();
+        f64::from(a[0])
+    })
+}
+
 #[test]
 fn the_residual_controller_gives_the_environments_commands_to_the_bit() {
     let config = residual_config();
-    let dim = config.observation_dim();
     for seed in [3, 4] {
-        let mut mlp = actor(dim, seed);
-        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
-        let env = ForceEnv::new(config.clone()).unwrap();
-        let steps = replay(env, controller, seed, |obs| {
-            let mut a = [0.0f32];
-            mlp.act_batch(obs, &mut a).unwrap();
-            f64::from(a[0])
-        });
-        assert_eq!(steps, 3000);
+        assert_eq!(replay_actor(&config, seed), 3000);
     }
 }
 
@@ -123,15 +127,8 @@ fn the_supervisor_runs_in_the_controller_as_in_the_environment() {
     ]);
     let dim = config.observation_dim();
     for seed in [3, 5] {
+        assert_eq!(replay_actor(&config, seed), 3000);
         let mut mlp = actor(dim, seed);
-        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
-        let env = ForceEnv::new(config.clone()).unwrap();
-        let steps = replay(env, controller, seed, |obs| {
-            let mut a = [0.0f32];
-            mlp.act_batch(obs, &mut a).unwrap();
-            f64::from(a[0])
-        });
-        assert_eq!(steps, 3000);
         // The supervisor acted: its episode is neither the unsupervised one nor the base's.
         let mut commands = |config: &ValidConfig, scale: f32| {
             let mut env = ForceEnv::new(config.clone()).unwrap();

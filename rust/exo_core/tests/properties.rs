@@ -109,15 +109,24 @@ proptest! {
     }
 }
 
+/// A residual configuration with scale 1, unclipped, and the numeric options `options`.
+fn unclipped_residual(options: &[(&str, f64)]) -> exo_core::env::Residual {
+    use exo_core::options::Value;
+    let mut all = vec![
+        ("residual_scale".to_string(), Value::Float(1.0)),
+        ("clip_command".to_string(), Value::Bool(false)),
+    ];
+    all.extend(
+        options
+            .iter()
+            .map(|&(k, v)| (k.to_string(), Value::Float(v))),
+    );
+    exo_core::env::Residual::from_options(&all).unwrap()
+}
+
 /// A residual configuration with scale 1 and deadband `d`, unclipped.
 fn with_deadband(d: f64) -> exo_core::env::Residual {
-    use exo_core::options::Value;
-    exo_core::env::Residual::from_options(&[
-        ("residual_scale".into(), Value::Float(1.0)),
-        ("residual_deadband".into(), Value::Float(d)),
-        ("clip_command".into(), Value::Bool(false)),
-    ])
-    .unwrap()
+    unclipped_residual(&[("residual_deadband", d)])
 }
 
 proptest! {
@@ -147,14 +156,10 @@ proptest! {
 
 /// A residual configuration with scale 1, supervisor floor `floor` and window `window`.
 fn with_floor(floor: f64, window: f64) -> exo_core::env::Residual {
-    use exo_core::options::Value;
-    exo_core::env::Residual::from_options(&[
-        ("residual_scale".into(), Value::Float(1.0)),
-        ("residual_error_floor".into(), Value::Float(floor)),
-        ("residual_error_window".into(), Value::Float(window)),
-        ("clip_command".into(), Value::Bool(false)),
+    unclipped_residual(&[
+        ("residual_error_floor", floor),
+        ("residual_error_window", window),
     ])
-    .unwrap()
 }
 
 proptest! {
