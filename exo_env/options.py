@@ -34,9 +34,16 @@ AGENT_KEYWORDS = (
     "residual_deadband",
     "residual_error_floor",
     "residual_error_window",
+    "residual_warmup",
     "observe_base",
     "clip_command",
 )
+
+#: The agent keywords that may be set after training, for deployment (``config.yml``'s
+#: ``deployment``): the residual supervisor, which only ever scales the trained residual
+#: towards zero (where the base tracks well, and during a warm-up at the episode's start;
+#: docs/model.md), so an agent may be given one without retraining.
+DEPLOYMENT_KEYWORDS = ("residual_error_floor", "residual_error_window", "residual_warmup")
 
 
 def did_you_mean(word: str, choices: Sequence[str]) -> str:

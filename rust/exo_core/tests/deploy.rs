@@ -152,6 +152,41 @@ fn the_supervisor_runs_in_the_controller_as_in_the_environment() {
 }
 
 #[test]
+fn the_warmup_runs_in_the_controller_as_in_the_environment() {
+    // The base alone for the first 0.4 s, then the whole residual: the controller replays the
+    // environment to the bit, and the episode's commands are the base's during the warm-up
+    // and the residual's from the first period after it.
+    let config = residual_config_with(&[("residual_warmup", Value::Float(0.4))]);
+    let dim = config.observation_dim();
+    for seed in [4, 6] {
+        assert_eq!(replay_actor(&config, seed), 3000);
+        let mut mlp = actor(dim, seed);
+        let mut commands = |config: &ValidConfig, scale: f32| {
+            let mut env = ForceEnv::new(config.clone()).unwrap();
+            let mut obs = vec![0.0f32; env.layout().dim()];
+            env.reset(Some(seed), &[], &mut obs).unwrap();
+            let mut out = Vec::new();
+            loop {
+                let mut a = [0.0f32];
+                mlp.act_batch(&obs, &mut a).unwrap();
+                let step = env.step(f64::from(a[0] * scale), &mut obs).unwrap();
+                out.push(env.info().command);
+                if step.terminated || step.truncated {
+                    return out;
+                }
+            }
+        };
+        let warm = commands(&config, 1.0);
+        let base = commands(&config, 0.0);
+        let plain = commands(&residual_config(), 1.0);
+        assert_eq!(warm[..400], base[..400]);
+        assert_ne!(warm[400..], base[400..]);
+        assert_ne!(warm[..400], plain[..400]);
+        assert_ne!(warm[400], base[400], "the residual acts from 0.4 s on");
+    }
+}
+
+#[test]
 fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
     let plain = config(
         &[

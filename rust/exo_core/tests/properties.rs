@@ -203,4 +203,39 @@ proptest! {
         prop_assert_eq!(s.share(&off), 1.0);
         prop_assert_eq!(s.rms(), 0.0);
     }
+
+    /// The warm-up: the base alone for the first `T_w` seconds whatever the errors, then the
+    /// floor's share (or the whole residual without a floor); a reset starts it again.
+    #[test]
+    fn the_warmup_leaves_the_start_of_an_episode_to_the_base(
+        warmup in 1.0e-3f64..=2.0,
+        floor in prop_oneof![Just(0.0f64), 0.1f64..=5.0],
+        dt in prop_oneof![Just(1.0e-3f64), 2.0e-3f64..=2.0e-2],
+        errors in proptest::collection::vec(-60.0f64..=60.0, 1..600),
+        a in -1.0f64..=1.0,
+        base in -1.5f64..=1.5,
+    ) {
+        let r = unclipped_residual(&[
+            ("residual_error_floor", floor),
+            ("residual_error_window", 0.2),
+            ("residual_warmup", warmup),
+        ]);
+        let no_warmup = with_floor(floor, 0.2);
+        let (mut s, mut t) = (exo_core::env::Supervisor::default(), exo_core::env::Supervisor::default());
+        prop_assert_eq!(s.share(&r), 0.0);
+        for e in &errors {
+            s.update(&r, *e, dt);
+            t.update(&no_warmup, *e, dt);
+            prop_assert_eq!(s.rms(), t.rms());
+            if s.elapsed() < warmup {
+                prop_assert_eq!(s.share(&r), 0.0);
+                prop_assert_eq!(r.command_fraction(base, a, 10.0, s.share(&r)), base);
+            } else {
+                prop_assert_eq!(s.share(&r), t.share(&no_warmup));
+            }
+        }
+        s.reset();
+        prop_assert_eq!(s, exo_core::env::Supervisor::default());
+        prop_assert_eq!(s.share(&r), 0.0);
+    }
 }

@@ -59,24 +59,29 @@ impl Shadow {
     }
 }
 
-/// The supervisor of `residual_error_floor`: the running mean square of the measured tracking
-/// error, from which the residual's share of its action follows
-/// ([`super::config::Residual::error_floor`]).
+/// The supervisor of `residual_error_floor` and `residual_warmup`: the running mean square of
+/// the measured tracking error and the time since the episode's start, from which the
+/// residual's share of its action follows ([`super::config::Residual::error_floor`],
+/// [`super::config::Residual::warmup`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Supervisor {
     mean_square: f64,
+    periods: u64,
+    period: f64,
 }
 
 impl Supervisor {
-    /// Forgets the episode (the running mean square starts from zero).
+    /// Forgets the episode (the running mean square and the time start from zero).
     #[inline]
     pub fn reset(&mut self) {
-        self.mean_square = 0.0;
+        *self = Self::default();
     }
 
     /// Takes in the measured tracking error `error` (N) of a control period of `dt` seconds.
     #[inline]
     pub fn update(&mut self, residual: &super::config::Residual, error: f64, dt: f64) {
+        self.periods += 1;
+        self.period = dt;
         if residual.error_floor > 0.0 {
             let k = (dt / residual.error_window).min(1.0);
             self.mean_square += k * (error * error - self.mean_square);
@@ -89,9 +94,19 @@ impl Supervisor {
         self.mean_square.sqrt()
     }
 
-    /// The residual's share of its action, `clamp(ē/e₀ − 1, 0, 1)`; 1 without a floor.
+    /// The time taken in since the episode's start (s): the control periods times their length.
+    #[inline]
+    pub fn elapsed(&self) -> f64 {
+        self.periods as f64 * self.period
+    }
+
+    /// The residual's share of its action: 0 during the warm-up, then `clamp(ē/e₀ − 1, 0, 1)`;
+    /// 1 without a floor.
     #[inline]
     pub fn share(&self, residual: &super::config::Residual) -> f64 {
+        if residual.warmup > 0.0 && self.elapsed() < residual.warmup {
+            return 0.0;
+        }
         let floor = residual.error_floor;
         if floor > 0.0 {
             (self.rms() / floor - 1.0).clamp(0.0, 1.0)
