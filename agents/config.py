@@ -23,6 +23,13 @@ one entry, a dotted key (``env_kwargs.residual_scale``) a nested one. A ``config
     wall_time_s: 297.8        # once trained
     timesteps: 3002368
     interrupted: {signal: SIGINT, checkpoint: ...}   # while stopped by a signal
+    deployment: {residual_error_floor: 3.0, ...}     # set after training, if any
+
+``deployment`` holds keywords set after training that the agent runs with wherever it is
+deployed (:data:`exo_env.options.DEPLOYMENT_KEYWORDS`: the residual supervisor, chosen on
+validation conditions by ``python -m agents.supervise``); training keeps
+``hyperparams.env_kwargs``, and the agent's environment is both
+(:attr:`TrainConfig.agent_env_kwargs`).
 
 Files written before ``eval_freq``, ``eval_episodes`` and ``checkpoint_freq`` were recorded
 load with the defaults; ``seed`` and ``hyperparams`` default to 0 and none.
@@ -38,7 +45,7 @@ from typing import Any
 
 import yaml
 
-from exo_env.options import did_you_mean
+from exo_env.options import AGENT_KEYWORDS, DEPLOYMENT_KEYWORDS, did_you_mean
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
 #: The algorithms a run may use: name in configs and on the command line -> stable-baselines3
@@ -374,6 +381,8 @@ class TrainConfig:
         command: how the run was started.
         versions, resumed_with, wall_time_s, timesteps, interrupted: the run's record, filled
             in by training.
+        deployment: keywords of :data:`exo_env.options.DEPLOYMENT_KEYWORDS` set after
+            training (``agents.supervise``), with which the agent is deployed.
     """
 
     algo: str
@@ -389,6 +398,7 @@ class TrainConfig:
     wall_time_s: float | None = None
     timesteps: int | None = None
     interrupted: dict[str, str] | None = None
+    deployment: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -417,6 +427,32 @@ class TrainConfig:
         if env_kwargs is not None and not isinstance(env_kwargs, dict):
             raise ConfigError(f"hyperparams.env_kwargs must be a mapping, got {env_kwargs!r}")
         normalize_flags(self.hyperparams.get("normalize"))
+        if not isinstance(self.deployment, dict):
+            raise ConfigError(f"deployment must be a mapping, got {self.deployment!r}")
+        for key in self.deployment:
+            if key not in DEPLOYMENT_KEYWORDS:
+                allowed = f"allowed: {', '.join(DEPLOYMENT_KEYWORDS)}"
+                if key in AGENT_KEYWORDS:
+                    raise ConfigError(
+                        f"deployment: {key!r} changes what the agent learned and can only be "
+                        f"set for training (hyperparams.env_kwargs); {allowed}"
+                    )
+                hint = did_you_mean(str(key), DEPLOYMENT_KEYWORDS)
+                raise ConfigError(
+                    f"deployment: {key!r} is not a deployment keyword{hint}; {allowed}"
+                )
+            if key in self.env_kwargs:
+                raise ConfigError(
+                    f"deployment: {key} is also a training keyword (hyperparams.env_kwargs.{key}); "
+                    "set it in one place"
+                )
+        if self.deployment:
+            from exo_env.sb3 import RustVecEnv
+
+            try:
+                RustVecEnv(self.env_id, num_envs=1, **self.agent_env_kwargs).close()
+            except (TypeError, ValueError) as err:
+                raise ConfigError(f"deployment: {err}") from None
         for name, kind in (("command", str), ("versions", dict), ("resumed_with", list)):
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(
@@ -473,6 +509,12 @@ class TrainConfig:
         return dict(self.hyperparams.get("env_kwargs") or {})
 
     @property
+    def agent_env_kwargs(self) -> dict[str, Any]:
+        """Keywords of the environment the agent acts in: the training ones and the
+        deployment ones."""
+        return {**self.env_kwargs, **self.deployment}
+
+    @property
     def normalize(self) -> tuple[bool, bool]:
         """``(norm_obs, norm_reward)``: whether ``VecNormalize`` normalises observations (the
         model then needs its statistics at inference) and returns."""
@@ -498,6 +540,8 @@ class TrainConfig:
         for key in ("wall_time_s", "timesteps", "interrupted"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
+        if self.deployment:
+            out["deployment"] = self.deployment
         return out
 
     def to_yaml(self) -> str:

@@ -116,7 +116,9 @@ class Model:
 
     @property
     def env_kwargs(self) -> Mapping[str, Any]:
-        return self.config.env_kwargs
+        """The keywords of the environment the agent acts in: its training keywords and its
+        deployment ones (``config.yml``'s ``deployment``)."""
+        return self.config.agent_env_kwargs
 
     @property
     def kind(self) -> str:

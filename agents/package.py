@@ -187,19 +187,41 @@ def fingerprint(model: Path) -> str | None:
 
 def refresh(folder: Path) -> dict[str, Any]:
     """Evaluates the agent shipped in ``folder`` and DOB+FFPD again on the card's test
-    episodes and rewrites their figures in ``results.json`` and ``README.md``."""
+    episodes and rewrites their figures in ``results.json`` and ``README.md``. An agent with
+    deployment keywords (``agents.supervise``) is evaluated twice: as trained (its seed's row)
+    and as deployed (``deployed``)."""
     summary = json.loads((folder / "results.json").read_text())
     config = TrainConfig.load(folder / CONFIG_FILE)
     episodes = summary["test_episodes"]
-    test = evaluate(load_policy(str(folder / MODEL_FILE)), episodes)
+    deployed_policy = load_policy(str(folder / MODEL_FILE))
     base = evaluate_reference(config, episodes)
     summary["dob_ffpd"] = reference_entry(base)
     shipped = next(i for i, s in enumerate(summary["seeds"]) if s["seed"] == config.seed)
-    summary["seeds"][shipped] = seed_entry(config, test, base)
+    # The seed's record beyond its figures (the step its checkpoint was selected at) stays.
+    record = summary["seeds"][shipped]
+    summary.pop("deployed", None)
+    if config.deployment:
+        test = evaluate(as_trained(folder / MODEL_FILE), episodes)
+        summary["seeds"][shipped] = {**record, **seed_entry(config, test, base)}
+        deployed = evaluate(deployed_policy, episodes)
+        entry = seed_entry(config, deployed, base)
+        summary["deployed"] = {"deployment": dict(config.deployment), **entry}
+    else:
+        test = evaluate(deployed_policy, episodes)
+        summary["seeds"][shipped] = {**record, **seed_entry(config, test, base)}
     over_seeds(summary)
     summary["forward_fingerprint"] = fingerprint(folder / MODEL_FILE)
     write_card(summary, config, folder)
     return summary
+
+
+def as_trained(model: Path) -> Any:
+    """The policy of the model at ``model`` without its deployment keywords."""
+    from agents.models import load_model
+    from agents.supervise import deployed
+    from exo_bench.harness import Policy
+
+    return Policy.from_model(deployed(load_model(model), {}), f"sb3:{model}")
 
 
 def write_card(summary: dict[str, Any], config: TrainConfig, out: Path) -> None:
@@ -280,6 +302,7 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "drawn per episode from the training ranges of `docs/model.md`; training environment "
         f"`i` of seed `s` starts from seed {summary.get('training_seeds', '`s·10⁴ + i`')}.",
         model_selection(summary, config),
+        *deployment_lines(summary, config),
         f"- **Evaluation**: {episodes} held-out test episodes (seeds from 2·10⁹), the same "
         "conditions for every policy (`python -m agents.evaluate MODEL --episodes "
         f"{episodes}`).",
@@ -306,6 +329,14 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         lines.append(
             f"| mean over {len(summary['seeds'])} seeds | {interval} (95 % CI over seeds) | | | |"
         )
+    deployed = summary.get("deployed")
+    if deployed is not None:
+        lines.append(
+            f"| **seed {deployed['seed']} as deployed** (supervisor "
+            f"{_supervisor(deployed['deployment'])}) | "
+            f"{format_ci(deployed['rmse']['mean'], deployed['rmse']['ci95'])} | "
+            f"{deployed['max_error']['mean']:.1f} | {deployed['safety_terminations']} | – |"
+        )
     lines += [
         "",
         f"Relative to DOB+FFPD: {100 * summary['relative_change_to_dob_ffpd']:+.1f} % force RMSE"
@@ -315,12 +346,53 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
             if own is not None
             else ""
         )
-        + " (± columns within a row: 95 % Student-t interval over test episodes).",
+        + " (± columns within a row: 95 % Student-t interval over test episodes)"
+        + (
+            f"; as deployed: {100 * (deployed['rmse']['mean'] / base['rmse']['mean'] - 1.0):+.1f} "
+            "% relative to DOB+FFPD"
+            + (
+                f", {100 * (deployed['rmse']['mean'] / own['rmse']['mean'] - 1.0):+.1f} % "
+                "relative to its base"
+                if own is not None
+                else ""
+            )
+            if deployed is not None
+            else ""
+        )
+        + ".",
         "",
         "![training curve](training_curve.png)",
         "",
     ]
     return "\n".join(lines)
+
+
+def _supervisor(deployment: dict[str, Any]) -> str:
+    """The supervisor's settings in words: ``e₀ = 2 N, τ = 3 s, warm-up 1 s``."""
+    parts = []
+    if "residual_error_floor" in deployment:
+        parts.append(f"e₀ = {deployment['residual_error_floor']:g} N")
+        parts.append(f"τ = {deployment.get('residual_error_window', 1.0):g} s")
+    if "residual_warmup" in deployment:
+        parts.append(f"warm-up {deployment['residual_warmup']:g} s")
+    return ", ".join(parts)
+
+
+def deployment_lines(summary: dict[str, Any], config: TrainConfig) -> list[str]:
+    """The card's line on the keywords the agent is deployed with, if any."""
+    if not config.deployment:
+        return []
+    return [
+        f"- **Deployed with** the residual supervisor ({_supervisor(config.deployment)}: the "
+        "base acts alone while its measured error stays within e₀"
+        + (" and during the warm-up" if "residual_warmup" in config.deployment else "")
+        + "; docs/model.md), "
+        "`deployment` in `config.yml`, chosen after training by "
+        f"`python -m agents.supervise {summary['name']} --write` on validation conditions "
+        "(no harm on a validation grid, then the lowest validation RMSE; `supervisor.json` "
+        "has every candidate). `load_agent`, the export and exo-bench run it so; the seeds' "
+        "rows below are the trained weights without it."
+    ]
 
 
 def main(argv: list[str] | None = None) -> None:

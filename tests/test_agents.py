@@ -206,11 +206,19 @@ def test_shipped_test_set_figures_are_what_the_model_scores(name):
         # torch's float32 kernels differ between processors in the last bits, which the
         # closed loop amplifies: the figures hold where the forward pass is the recorded one.
         pytest.skip("torch computes this model's forward pass differently on this machine")
-    result = evaluate.evaluate(policy, summary["test_episodes"])
-    for metric in ("rmse", "max_error"):
-        for stat in ("mean", "ci95"):
-            assert result[metric][stat] == pytest.approx(shipped[metric][stat], rel=1e-9)
-    assert result["safety_terminations"] == shipped["safety_terminations"]
+    # An agent deployed with keywords set after training (agents.supervise) has its seed's row
+    # as trained and its deployed figures beside them.
+    runs = [(policy, summary.get("deployed", shipped))]
+    if config.get("deployment"):
+        from agents.package import as_trained
+
+        runs.append((as_trained(folder / "model.zip"), shipped))
+    for run, expected in runs:
+        result = evaluate.evaluate(run, summary["test_episodes"])
+        for metric in ("rmse", "max_error"):
+            for stat in ("mean", "ci95"):
+                assert result[metric][stat] == pytest.approx(expected[metric][stat], rel=1e-9)
+        assert result["safety_terminations"] == expected["safety_terminations"]
 
 
 @pytest.mark.parametrize("name", SHIPPED)

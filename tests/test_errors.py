@@ -604,6 +604,20 @@ CASES = [
         r"'bad_config_model/config.yml': eval_episodes must be an integer of at least 1, got 0",
     ),
     Case(
+        "model-deployment",
+        "model file",
+        "a model whose config.yml deploys it with residual_scale: 0.5",
+        lambda: _edited_model(
+            "bad_config_model",
+            "eval_episodes: 8",
+            "eval_episodes: 8\ndeployment: {residual_scale: 0.5}",
+        ),
+        ValueError,
+        r"deployment: 'residual_scale' changes what the agent learned and can only be set for "
+        r"training \(hyperparams.env_kwargs\); allowed: residual_error_floor, "
+        r"residual_error_window, residual_warmup",
+    ),
+    Case(
         "model-missing",
         "model file",
         "sb3:no/such/model.zip",
