@@ -44,3 +44,6 @@ versions:
   python: 3.11.7
 wall_time_s: 969.7
 timesteps: 3002368
+deployment:
+  residual_error_floor: 2.0
+  residual_error_window: 3.0
