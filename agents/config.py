@@ -447,10 +447,16 @@ class TrainConfig:
                     "set it in one place"
                 )
         if self.deployment:
-            from exo_env.sb3 import RustVecEnv
+            # The core install's environment classes (no stable-baselines3 needed to load).
+            from exo_env.vector import ENV_CLASSES
 
+            if self.env_id not in ENV_CLASSES:
+                raise ConfigError(
+                    f"deployment: {self.env_id!r} is not an exo-env environment "
+                    f"({', '.join(sorted(ENV_CLASSES))}): it has no deployment keywords"
+                )
             try:
-                RustVecEnv(self.env_id, num_envs=1, **self.agent_env_kwargs).close()
+                ENV_CLASSES[self.env_id](**self.agent_env_kwargs).close()
             except (TypeError, ValueError) as err:
                 raise ConfigError(f"deployment: {err}") from None
         for name, kind in (("command", str), ("versions", dict), ("resumed_with", list)):
