@@ -309,21 +309,13 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "",
         "| policy | force RMSE (N) | max \\|error\\| (N) | safety terminations | training time |",
         "|---|---|---|---|---|",
-        f"| {PRESET_LABELS[REFERENCE]} | {format_ci(base['rmse']['mean'], base['rmse']['ci95'])} "
-        f"| {base['max_error']['mean']:.1f} | {base['safety_terminations']} | – |",
+        _row(PRESET_LABELS[REFERENCE], base),
     ]
     own = summary.get("own_base")
     if own is not None:
-        lines.append(
-            f"| {PRESET_LABELS.get(own['preset'], own['preset'])} (its base) | "
-            f"{format_ci(own['rmse']['mean'], own['rmse']['ci95'])} | "
-            f"{own['max_error']['mean']:.1f} | {own['safety_terminations']} | – |"
-        )
+        lines.append(_row(f"{PRESET_LABELS.get(own['preset'], own['preset'])} (its base)", own))
     for s in summary["seeds"]:
-        lines.append(
-            f"| seed {s['seed']} | {format_ci(s['rmse']['mean'], s['rmse']['ci95'])} | "
-            f"{s['max_error']['mean']:.1f} | {s['safety_terminations']} | {s['wall_time_s']} s |"
-        )
+        lines.append(_row(f"seed {s['seed']}", s, f"{s['wall_time_s']} s"))
     if len(summary["seeds"]) > 1:
         interval = format_ci(summary["rmse_mean_over_seeds"], summary["rmse_ci95_over_seeds"])
         lines.append(
@@ -331,12 +323,8 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         )
     deployed = summary.get("deployed")
     if deployed is not None:
-        lines.append(
-            f"| **seed {deployed['seed']} as deployed** (supervisor "
-            f"{_supervisor(deployed['deployment'])}) | "
-            f"{format_ci(deployed['rmse']['mean'], deployed['rmse']['ci95'])} | "
-            f"{deployed['max_error']['mean']:.1f} | {deployed['safety_terminations']} | – |"
-        )
+        label = f"**seed {deployed['seed']} as deployed** (supervisor "
+        lines.append(_row(f"{label}{_supervisor(deployed['deployment'])})", deployed))
     lines += [
         "",
         f"Relative to DOB+FFPD: {100 * summary['relative_change_to_dob_ffpd']:+.1f} % force RMSE"
@@ -365,6 +353,15 @@ def card(summary: dict[str, Any], config: TrainConfig) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _row(label: str, entry: dict[str, Any], time: str = "–") -> str:
+    """A row of the card's table: a policy's test figures (``entry``) and its training time."""
+    rmse = format_ci(entry["rmse"]["mean"], entry["rmse"]["ci95"])
+    return (
+        f"| {label} | {rmse} | {entry['max_error']['mean']:.1f} | "
+        f"{entry['safety_terminations']} | {time} |"
+    )
 
 
 def _supervisor(deployment: dict[str, Any]) -> str:
