@@ -382,7 +382,7 @@ def deployment_lines(summary: dict[str, Any], config: TrainConfig) -> list[str]:
     return [
         f"- **Deployed with** the residual supervisor ({_supervisor(config.deployment)}: the "
         "base acts alone while its measured error stays within e₀"
-        + (" and during the warm-up" if "residual_warmup" in config.deployment else "")
+        + (", and comes in over the warm-up" if "residual_warmup" in config.deployment else "")
         + "; docs/model.md), "
         "`deployment` in `config.yml`, chosen after training by "
         f"`python -m agents.supervise {summary['name']} --write` on validation conditions "

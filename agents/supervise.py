@@ -6,10 +6,11 @@
 
 The supervisor (``residual_error_floor`` e₀, ``residual_error_window`` τ, ``residual_warmup``
 T_w; docs/model.md) scales the residual by ``clamp(ē/e₀ − 1, 0, 1)``, ē the running RMS of the
-measured tracking error, and holds it at zero for the first T_w seconds of an episode: the base
-acts alone while it tracks within e₀ and while the agent's estimates converge. It only ever
-scales the trained residual down, so it can be chosen after training. This module chooses it
-by the benchmark's two criteria on conditions the benchmark never uses:
+measured tracking error, and brings it in linearly over the first T_w seconds of an episode: the
+base acts alone while it tracks within e₀, and the residual comes in gradually while the
+agent's estimates converge. It only ever scales the trained residual down, so it can be chosen
+after training. This module chooses it by the benchmark's two criteria on conditions the
+benchmark never uses:
 
 - **no harm**: on a validation grid (μΘ × k_s × reference, every other parameter nominal, noise
   seeds ``VALIDATION_SEED + j``; no μΘ or k_s of the benchmark's grid), the in-distribution
@@ -56,8 +57,9 @@ EPISODES = 64
 #: The candidate floors (N) and windows (s).
 FLOORS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
 WINDOWS = (1.0, 3.0)
-#: The candidate warm-ups (s; 0: none). None by default: on the shipped agents a warm-up of 1 or
-#: 2 s adds worse cells where the residual then comes in mid-gait (docs/agents.md).
+#: The candidate warm-ups (s; 0: none). None by default: on the shipped agents a warm-up shrinks
+#: the harm at an episode's start but leaves neither a harmless choice that the floors alone do
+#: not give (docs/agents.md); ``--warmups 0 1 2`` tries them.
 WARMUPS = (0.0,)
 RECORD = "supervisor.json"
 #: ``--write`` refuses (without ``--force``) a choice that keeps less of the agent's validation

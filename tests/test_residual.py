@@ -202,31 +202,27 @@ def test_the_supervisor_leaves_a_base_that_tracks_within_its_floor_alone():
         BowdenForceResidualEnv(residual_error_window=0.0)
 
 
-def test_the_warmup_leaves_the_start_of_an_episode_to_the_base():
-    # With a warm-up of 0.25 s the first 250 commands are the base's whatever the action, to
-    # the bit; from the 251st on the residual acts in full (no floor) on the same actions.
-    kw = {"residual_scale": 0.5, "randomize": True}
-    warm = BowdenForceResidualEnv(residual_warmup=0.25, **kw)
-    alone = BowdenForceResidualEnv(**kw)
-    warm.reset(seed=7)
+def test_the_warmup_brings_the_residual_in_over_the_start_of_an_episode():
+    # With a warm-up of 0.25 s the first command is the base's whatever the action; command k
+    # is the base's plus α·min(1, k·Δt/T_w)·a, and from 0.25 s on the whole residual acts.
+    warmup, dt, a = 0.25, 1e-3, float(np.float32(0.4))
+    env = BowdenForceResidualEnv(residual_scale=0.5, randomize=True, residual_warmup=warmup)
+    alone = BowdenForceResidualEnv(residual_scale=0.5, randomize=True)
+    env.reset(seed=7)
     alone.reset(seed=7)
-    rng = np.random.default_rng(3)
     zero = np.zeros(1, dtype=np.float32)
-    for _ in range(250):
-        _, _, _, _, info_w = warm.step(rng.uniform(-1, 1, size=1).astype(np.float32))
-        _, _, _, _, info_a = alone.step(zero)
-        assert info_w["command"] == info_a["command"]
-    a = np.float32(0.4)
-    base = warm.base_command
-    _, _, _, _, info = warm.step(np.full(1, a, dtype=np.float32))
-    expected = np.clip(base + 0.5 * float(a), -1.0, 1.0) * 26.179938779914941
-    assert info["command"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
-    assert info["command"] != alone.step(zero)[4]["command"]
+    assert env.step(np.ones(1, np.float32))[4]["command"] == alone.step(zero)[4]["command"]
+    for k in range(1, 400):
+        base = env.base_command
+        _, _, terminated, truncated, info = env.step(np.full(1, a, dtype=np.float32))
+        ramp = min(1.0, k * dt / warmup)
+        expected = np.clip(base + 0.5 * ramp * a, -1.0, 1.0) * 26.179938779914941
+        assert info["command"] == pytest.approx(expected, rel=1e-9, abs=1e-12), k
+        assert not (terminated or truncated)
     # A reset starts the warm-up again.
-    warm.reset(seed=7)
+    env.reset(seed=7)
     alone.reset(seed=7)
-    for _ in range(5):
-        assert warm.step(np.ones(1, np.float32))[4]["command"] == alone.step(zero)[4]["command"]
+    assert env.step(np.ones(1, np.float32))[4]["command"] == alone.step(zero)[4]["command"]
     with pytest.raises(ValueError, match=r"residual_warmup.*0 <= residual_warmup <= 100"):
         BowdenForceResidualEnv(residual_warmup=-0.5)
 

@@ -153,9 +153,9 @@ fn the_supervisor_runs_in_the_controller_as_in_the_environment() {
 
 #[test]
 fn the_warmup_runs_in_the_controller_as_in_the_environment() {
-    // The base alone for the first 0.4 s, then the whole residual: the controller replays the
-    // environment to the bit, and the episode's commands are the base's during the warm-up
-    // and the residual's from the first period after it.
+    // The residual brought in over the first 0.4 s: the controller replays the environment to
+    // the bit; the first command is the base's, and the episode is neither the base's nor the
+    // one without a warm-up.
     let config = residual_config_with(&[("residual_warmup", Value::Float(0.4))]);
     let dim = config.observation_dim();
     for seed in [4, 6] {
@@ -179,10 +179,10 @@ fn the_warmup_runs_in_the_controller_as_in_the_environment() {
         let warm = commands(&config, 1.0);
         let base = commands(&config, 0.0);
         let plain = commands(&residual_config(), 1.0);
-        assert_eq!(warm[..400], base[..400]);
+        assert_eq!(warm[0], base[0]);
+        assert_ne!(warm[..400], base[..400]);
         assert_ne!(warm[400..], base[400..]);
         assert_ne!(warm[..400], plain[..400]);
-        assert_ne!(warm[400], base[400], "the residual acts from 0.4 s on");
     }
 }
 

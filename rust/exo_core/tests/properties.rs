@@ -204,10 +204,11 @@ proptest! {
         prop_assert_eq!(s.rms(), 0.0);
     }
 
-    /// The warm-up: the base alone for the first `T_w` seconds whatever the errors, then the
-    /// floor's share (or the whole residual without a floor); a reset starts it again.
+    /// The warm-up: the base alone at the start, then the floor's share (or the whole residual
+    /// without a floor) brought in linearly over `T_w` seconds whatever the errors, and in full
+    /// from then on; a reset starts it again.
     #[test]
-    fn the_warmup_leaves_the_start_of_an_episode_to_the_base(
+    fn the_warmup_brings_the_residual_in_over_the_start_of_an_episode(
         warmup in 1.0e-3f64..=2.0,
         floor in prop_oneof![Just(0.0f64), 0.1f64..=5.0],
         dt in prop_oneof![Just(1.0e-3f64), 2.0e-3f64..=2.0e-2],
@@ -227,15 +228,17 @@ proptest! {
             s.update(&r, *e, dt);
             t.update(&no_warmup, *e, dt);
             prop_assert_eq!(s.rms(), t.rms());
+            let share = s.share(&r);
+            prop_assert!(share <= t.share(&no_warmup));
             if s.elapsed() < warmup {
-                prop_assert_eq!(s.share(&r), 0.0);
-                prop_assert_eq!(r.command_fraction(base, a, 10.0, s.share(&r)), base);
+                prop_assert_eq!(share, t.share(&no_warmup) * (s.elapsed() / warmup));
             } else {
-                prop_assert_eq!(s.share(&r), t.share(&no_warmup));
+                prop_assert_eq!(share, t.share(&no_warmup));
             }
         }
         s.reset();
         prop_assert_eq!(s, exo_core::env::Supervisor::default());
         prop_assert_eq!(s.share(&r), 0.0);
+        prop_assert_eq!(r.command_fraction(base, a, 10.0, s.share(&r)), base);
     }
 }

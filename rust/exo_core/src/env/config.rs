@@ -99,10 +99,11 @@ crate::options_table! {
         /// Time constant of the supervisor's running RMS `ē` (a first-order filter of the
         /// squared error, updated every control period from zero at the episode's start).
         error_window as "residual_error_window": f64 = 1.0, Bounds::range(1.0e-3, 100.0), "s";
-        /// Warm-up `T_w` of the supervisor (s; 0: none): for the first `T_w` seconds of an
+        /// Warm-up `T_w` of the supervisor (s; 0: none): over the first `T_w` seconds of an
         /// episode (from the end of pre-tension; on a rig, from the controller's start) the
-        /// command is the base's alone, bit for bit, while the estimates the agent observes
-        /// converge and the start-up transient passes.
+        /// residual's share rises linearly from zero, `min(1, t/T_w)`, while the estimates the
+        /// agent observes converge and the start-up transient passes; the first command is the
+        /// base's alone.
         warmup as "residual_warmup": f64 = 0.0, Bounds::range(0.0, 100.0), "s";
     }
 }

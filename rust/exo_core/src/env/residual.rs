@@ -100,18 +100,20 @@ impl Supervisor {
         self.periods as f64 * self.period
     }
 
-    /// The residual's share of its action: 0 during the warm-up, then `clamp(ē/e₀ − 1, 0, 1)`;
-    /// 1 without a floor.
+    /// The residual's share of its action: `clamp(ē/e₀ − 1, 0, 1)` (1 without a floor), times
+    /// `min(1, t/T_w)` during the warm-up (`t` the time since the episode's start).
     #[inline]
     pub fn share(&self, residual: &super::config::Residual) -> f64 {
-        if residual.warmup > 0.0 && self.elapsed() < residual.warmup {
-            return 0.0;
-        }
         let floor = residual.error_floor;
-        if floor > 0.0 {
+        let share = if floor > 0.0 {
             (self.rms() / floor - 1.0).clamp(0.0, 1.0)
         } else {
             1.0
+        };
+        if residual.warmup > 0.0 {
+            share * (self.elapsed() / residual.warmup).min(1.0)
+        } else {
+            share
         }
     }
 }
