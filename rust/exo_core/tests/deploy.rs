@@ -109,6 +109,24 @@ fn replay_actor(config: &ValidConfig, seed: u64) -> usize {
     })
 }
 
+/// The servo commands of an episode of the environment of `config` (seed `seed`) under the
+/// actor `mlp`, its actions scaled by `scale`.
+fn episode_commands(config: &ValidConfig, mlp: &mut Mlp, seed: u64, scale: f32) -> Vec<f64> {
+    let mut env = ForceEnv::new(config.clone()).unwrap();
+    let mut obs = vec![0.0f32; env.layout().dim()];
+    env.reset(Some(seed), &[], &mut obs).unwrap();
+    let mut out = Vec::new();
+    loop {
+        let mut a = [0.0f32];
+        mlp.act_batch(&obs, &mut a).unwrap();
+        let step = env.step(f64::from(a[0] * scale), &mut obs).unwrap();
+        out.push(env.info().command);
+        if step.terminated || step.truncated {
+            return out;
+        }
+    }
+}
+
 #[test]
 fn the_residual_controller_gives_the_environments_commands_to_the_bit() {
     let config = residual_config();
@@ -130,21 +148,8 @@ fn the_supervisor_runs_in_the_controller_as_in_the_environment() {
         assert_eq!(replay_actor(&config, seed), 3000);
         let mut mlp = actor(dim, seed);
         // The supervisor acted: its episode is neither the unsupervised one nor the base's.
-        let mut commands = |config: &ValidConfig, scale: f32| {
-            let mut env = ForceEnv::new(config.clone()).unwrap();
-            let mut obs = vec![0.0f32; env.layout().dim()];
-            env.reset(Some(seed), &[], &mut obs).unwrap();
-            let mut out = Vec::new();
-            loop {
-                let mut a = [0.0f32];
-                mlp.act_batch(&obs, &mut a).unwrap();
-                let step = env.step(f64::from(a[0] * scale), &mut obs).unwrap();
-                out.push(env.info().command);
-                if step.terminated || step.truncated {
-                    return out;
-                }
-            }
-        };
+        let mut commands =
+            |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
         let supervised = commands(&config, 1.0);
         assert_ne!(supervised, commands(&residual_config(), 1.0));
         assert_ne!(supervised, commands(&config, 0.0));
@@ -161,21 +166,8 @@ fn the_warmup_runs_in_the_controller_as_in_the_environment() {
     for seed in [4, 6] {
         assert_eq!(replay_actor(&config, seed), 3000);
         let mut mlp = actor(dim, seed);
-        let mut commands = |config: &ValidConfig, scale: f32| {
-            let mut env = ForceEnv::new(config.clone()).unwrap();
-            let mut obs = vec![0.0f32; env.layout().dim()];
-            env.reset(Some(seed), &[], &mut obs).unwrap();
-            let mut out = Vec::new();
-            loop {
-                let mut a = [0.0f32];
-                mlp.act_batch(&obs, &mut a).unwrap();
-                let step = env.step(f64::from(a[0] * scale), &mut obs).unwrap();
-                out.push(env.info().command);
-                if step.terminated || step.truncated {
-                    return out;
-                }
-            }
-        };
+        let mut commands =
+            |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
         let warm = commands(&config, 1.0);
         let base = commands(&config, 0.0);
         let plain = commands(&residual_config(), 1.0);
