@@ -365,14 +365,31 @@ def _row(label: str, entry: dict[str, Any], time: str = "–") -> str:
 
 
 def _supervisor(deployment: dict[str, Any]) -> str:
-    """The supervisor's settings in words: ``e₀ = 2 N, τ = 3 s, warm-up 1 s``."""
+    """The supervisor's settings in words: ``e₀ = 2 N, τ = 3 s, warm-up 1 s, monitor γ = 1/s``."""
     parts = []
     if "residual_error_floor" in deployment:
         parts.append(f"e₀ = {deployment['residual_error_floor']:g} N")
         parts.append(f"τ = {deployment.get('residual_error_window', 1.0):g} s")
     if "residual_warmup" in deployment:
         parts.append(f"warm-up {deployment['residual_warmup']:g} s")
+    if "residual_monitor_rate" in deployment:
+        parts.append(f"harm monitor γ = {deployment['residual_monitor_rate']:g}/s")
     return ", ".join(parts)
+
+
+def _supervisor_effects(deployment: dict[str, Any]) -> str:
+    """What each part of the supervisor does, in words."""
+    parts = []
+    if "residual_error_floor" in deployment:
+        parts.append("the base acts alone while its measured error stays within e₀")
+    if "residual_warmup" in deployment:
+        parts.append("the residual comes in over the warm-up")
+    if "residual_monitor_rate" in deployment:
+        parts.append(
+            "the residual starts switched off and is let in only while its contribution "
+            "lowers the measured error"
+        )
+    return ", and ".join(parts)
 
 
 def deployment_lines(summary: dict[str, Any], config: TrainConfig) -> list[str]:
@@ -380,10 +397,8 @@ def deployment_lines(summary: dict[str, Any], config: TrainConfig) -> list[str]:
     if not config.deployment:
         return []
     return [
-        f"- **Deployed with** the residual supervisor ({_supervisor(config.deployment)}: the "
-        "base acts alone while its measured error stays within e₀"
-        + (", and comes in over the warm-up" if "residual_warmup" in config.deployment else "")
-        + "; docs/model.md), "
+        f"- **Deployed with** the residual supervisor ({_supervisor(config.deployment)}: "
+        f"{_supervisor_effects(config.deployment)}; docs/model.md), "
         "`deployment` in `config.yml`, chosen after training by "
         f"`python -m agents.supervise {summary['name']} --write` on validation conditions "
         "(no harm on a validation grid, then the lowest validation RMSE; `supervisor.json` "

@@ -5,12 +5,13 @@
     python -m agents.supervise runs/x/model.zip --floors 1 2 --windows 1 --warmups 0 1 --write
 
 The supervisor (``residual_error_floor`` e₀, ``residual_error_window`` τ, ``residual_warmup``
-T_w; docs/model.md) scales the residual by ``clamp(ē/e₀ − 1, 0, 1)``, ē the running RMS of the
-measured tracking error, and brings it in linearly over the first T_w seconds of an episode: the
-base acts alone while it tracks within e₀, and the residual comes in gradually while the
-agent's estimates converge. It only ever scales the trained residual down, so it can be chosen
-after training. This module chooses it by the benchmark's two criteria on conditions the
-benchmark never uses:
+T_w, ``residual_monitor_rate`` γ; docs/model.md) scales the residual by ``clamp(ē/e₀ − 1, 0, 1)``,
+ē the running RMS of the measured tracking error, brings it in linearly over the first T_w
+seconds of an episode, and multiplies it by the harm monitor's factor θ, which starts at zero
+and rises (at most γ per second) only while the residual's contribution is correlated with a
+falling error: the base acts alone while it tracks within e₀ or while the residual would raise
+its error. It only ever scales the trained residual down, so it can be chosen after training.
+This module chooses it by the benchmark's two criteria on conditions the benchmark never uses:
 
 - **no harm**: on a validation grid (μΘ × k_s × reference, every other parameter nominal, noise
   seeds ``VALIDATION_SEED + j``; no μΘ or k_s of the benchmark's grid), the in-distribution
@@ -20,7 +21,8 @@ benchmark never uses:
   validation episodes (every parameter drawn from the training ranges, seeds
   ``VALIDATION_SEED + i``, like the held-out set but from the validation block).
 
-The candidates are, for every warm-up given (0: none), no floor and every floor × window.
+The candidates are, for every warm-up and every monitor rate given (0: none), no floor and
+every floor × window.
 Where none passes, the one with the fewest worse cells (then the lowest RMSE) is reported; where
 the choice keeps less than half of the agent's validation gain over its base, it is reported as
 such. In either case nothing is written unless ``--force`` is given. ``--write`` records the
@@ -61,6 +63,8 @@ WINDOWS = (1.0, 3.0)
 #: the harm at an episode's start but leaves neither a harmless choice that the floors alone do
 #: not give (docs/agents.md); ``--warmups 0 1 2`` tries them.
 WARMUPS = (0.0,)
+#: The candidate harm-monitor rates γ (1/s; 0: none; ``residual_monitor_rate``, docs/model.md).
+MONITOR_RATES = (0.0, 0.5, 1.0, 2.0)
 RECORD = "supervisor.json"
 #: ``--write`` refuses (without ``--force``) a choice that keeps less of the agent's validation
 #: gain over its base than this: a supervisor that all but switches the agent off.
@@ -90,16 +94,24 @@ def candidates(
     floors: Sequence[float] = FLOORS,
     windows: Sequence[float] = WINDOWS,
     warmups: Sequence[float] = WARMUPS,
+    rates: Sequence[float] = MONITOR_RATES,
 ) -> list[dict[str, float]]:
-    """For every warm-up (0: none): no floor, then every floor × window."""
+    """For every warm-up and every monitor rate (0: none): no floor, then every floor ×
+    window."""
     out: list[dict[str, float]] = []
     for warmup in warmups:
-        extra = {"residual_warmup": float(warmup)} if warmup > 0 else {}
-        out.append(dict(extra))
-        for e0 in floors:
-            for tau in windows:
-                floor = {"residual_error_floor": float(e0), "residual_error_window": float(tau)}
-                out.append({**floor, **extra})
+        for rate in rates:
+            extra = {"residual_warmup": float(warmup)} if warmup > 0 else {}
+            if rate > 0:
+                extra["residual_monitor_rate"] = float(rate)
+            out.append(dict(extra))
+            for e0 in floors:
+                for tau in windows:
+                    floor = {
+                        "residual_error_floor": float(e0),
+                        "residual_error_window": float(tau),
+                    }
+                    out.append({**floor, **extra})
     return out
 
 
@@ -136,6 +148,8 @@ def label(deployment: dict[str, float]) -> str:
         )
     if "residual_warmup" in deployment:
         parts.append(f"warm-up {deployment['residual_warmup']:g} s")
+    if "residual_monitor_rate" in deployment:
+        parts.append(f"monitor {deployment['residual_monitor_rate']:g}/s")
     return "; ".join(parts) or "none"
 
 
@@ -216,8 +230,8 @@ def table(base: dict[str, Any], entries: Sequence[dict[str, Any]], chosen: dict[
     lines = [
         f"Base {base['policy']}: validation RMSE {base['validation_rmse']:.2f} N.",
         "",
-        "| supervisor (e₀, τ; warm-up) | validation RMSE (N) | grid cells worse / better than "
-        "the base | the worse cells (reference, μΘ, k_s: Δ RMSE) |",
+        "| supervisor (e₀, τ; warm-up; monitor γ) | validation RMSE (N) | grid cells worse / "
+        "better than the base | the worse cells (reference, μΘ, k_s: Δ RMSE) |",
         "|---|---|---|---|",
     ]
     for e in entries:
@@ -276,6 +290,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--floors", type=float, nargs="+", default=list(FLOORS), metavar="E0")
     p.add_argument("--windows", type=float, nargs="+", default=list(WINDOWS), metavar="TAU")
     p.add_argument("--warmups", type=float, nargs="+", default=list(WARMUPS), metavar="T")
+    p.add_argument("--rates", type=float, nargs="+", default=list(MONITOR_RATES), metavar="GAMMA")
     p.add_argument("--write", action="store_true", help="deploy the choice with the agent")
     p.add_argument(
         "--force", action="store_true", help="with --write: also when no candidate passes"
@@ -291,6 +306,7 @@ def main(argv: list[str] | None = None) -> None:
         ("--floors", args.floors, "0 < E0 <= 100 (N)", lambda v: 0.0 < v <= 100.0),
         ("--windows", args.windows, "0.001 <= TAU <= 100 (s)", lambda v: 1e-3 <= v <= 100.0),
         ("--warmups", args.warmups, "0 <= T <= 100 (s; 0: none)", lambda v: 0.0 <= v <= 100.0),
+        ("--rates", args.rates, "0 <= GAMMA <= 100 (1/s; 0: none)", lambda v: 0.0 <= v <= 100.0),
     ):
         for v in values:
             if not (np.isfinite(v) and ok(v)):
@@ -307,7 +323,7 @@ def main(argv: list[str] | None = None) -> None:
     trained = deployed(model, {})
     base, entries = measure(
         trained,
-        candidates(args.floors, args.windows, args.warmups),
+        candidates(args.floors, args.windows, args.warmups, args.rates),
         validation_conditions(),
         progress=not args.no_progress,
     )

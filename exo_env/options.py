@@ -35,15 +35,28 @@ AGENT_KEYWORDS = (
     "residual_error_floor",
     "residual_error_window",
     "residual_warmup",
+    "residual_monitor_rate",
+    "residual_monitor_window",
+    "residual_monitor_cutoff",
+    "residual_monitor_delay",
     "observe_base",
     "clip_command",
 )
 
 #: The agent keywords that may be set after training, for deployment (``config.yml``'s
 #: ``deployment``): the residual supervisor, which only ever scales the trained residual
-#: towards zero (where the base tracks well, and during a warm-up at the episode's start;
-#: docs/model.md), so an agent may be given one without retraining.
-DEPLOYMENT_KEYWORDS = ("residual_error_floor", "residual_error_window", "residual_warmup")
+#: towards zero (where the base tracks well, during a warm-up at the episode's start, and
+#: where the harm monitor finds the residual raising the error; docs/model.md), so an agent may
+#: be given one without retraining.
+DEPLOYMENT_KEYWORDS = (
+    "residual_error_floor",
+    "residual_error_window",
+    "residual_warmup",
+    "residual_monitor_rate",
+    "residual_monitor_window",
+    "residual_monitor_cutoff",
+    "residual_monitor_delay",
+)
 
 
 def did_you_mean(word: str, choices: Sequence[str]) -> str:

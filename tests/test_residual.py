@@ -227,6 +227,45 @@ def test_the_warmup_brings_the_residual_in_over_the_start_of_an_episode():
         BowdenForceResidualEnv(residual_warmup=-0.5)
 
 
+def _feedback_episode(gain: float, base: str, **kw) -> tuple[float, list[float]]:
+    """The knee-gait episode of the nominal rig with a residual that adds ``gain`` times the
+    observed tracking error (reference minus reading, scaled): its RMS error (N) and commands."""
+    env = BowdenForceResidualEnv(base=base, residual_scale=0.5, reference="knee", **kw)
+    obs, _ = env.reset(seed=3)
+    i = list(env.observation_names).index("tracking_error")
+    errors, commands, done = [], [], False
+    while not done:
+        action = np.clip(gain * obs[i : i + 1], -1.0, 1.0).astype(np.float32)
+        obs, _, terminated, truncated, info = env.step(action)
+        errors.append(info["force_ref"] - info["force"])
+        commands.append(info["command"])
+        done = terminated or truncated
+    return float(np.sqrt(np.mean(np.square(errors)))), commands
+
+
+def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_that_lowers_it():
+    # Against the error (a = −2 e): unsupervised it raises DOB+FFPD's error by a fifth; the
+    # monitor keeps the episode the base's within 0.5 %, its first command the base's own.
+    base, base_commands = _feedback_episode(0.0, "dob_ffpd")
+    plain, _ = _feedback_episode(-2.0, "dob_ffpd")
+    held, held_commands = _feedback_episode(-2.0, "dob_ffpd", residual_monitor_rate=2.0)
+    assert plain > 1.1 * base
+    assert held < 1.005 * base
+    assert held_commands[0] == base_commands[0]
+    # Along the error (a = 0.5 e) on PD, which it helps: the monitor lets it in.
+    base, _ = _feedback_episode(0.0, "pd")
+    plain, _ = _feedback_episode(0.5, "pd")
+    passed, _ = _feedback_episode(0.5, "pd", residual_monitor_rate=2.0)
+    assert plain < 0.97 * base and passed < 0.97 * base
+    for name, value, allowed in (
+        ("residual_monitor_rate", -1.0, "0 <= residual_monitor_rate <= 100"),
+        ("residual_monitor_window", 0.0, "0.001 <= residual_monitor_window <= 100"),
+        ("residual_monitor_delay", 0.5, "0 <= residual_monitor_delay <= 0.25"),
+    ):
+        with pytest.raises(ValueError, match=rf"{name}.*{allowed}"):
+            BowdenForceResidualEnv(**{name: value})
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

@@ -134,9 +134,9 @@ def test_write_records_the_choice_and_reexports(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(supervise, "SEEDS", 2)
     monkeypatch.setattr(supervise, "EPISODES", 2)
     folder = shipped_copy(tmp_path)
-    # Of no supervisor, a floor of 100 N and a warm-up, the choice is whichever has no harm and
-    # the lowest error on these few conditions; it is written with the whole table.
-    options = "--floors 100 --windows 1 --warmups 0 0.5 --write --force --no-progress"
+    # Of no supervisor, a floor of 100 N, a warm-up and a harm monitor, the choice is whichever
+    # has no harm and the lowest error on these few conditions; it is written with the table.
+    options = "--floors 100 --windows 1 --warmups 0 0.5 --rates 0 2 --write --force --no-progress"
     supervise.main([str(folder / "model.zip"), *options.split()])
     out = capsys.readouterr().out
     assert "← chosen" in out
@@ -145,7 +145,16 @@ def test_write_records_the_choice_and_reexports(tmp_path, monkeypatch, capsys):
     record = json.loads((folder / supervise.RECORD).read_text())
     chosen = record["chosen"]
     labels = [c["label"] for c in record["candidates"]]
-    assert labels == ["none", "100 N, 1 s", "warm-up 0.5 s", "100 N, 1 s; warm-up 0.5 s"]
+    assert labels == [
+        "none",
+        "100 N, 1 s",
+        "monitor 2/s",
+        "100 N, 1 s; monitor 2/s",
+        "warm-up 0.5 s",
+        "100 N, 1 s; warm-up 0.5 s",
+        "warm-up 0.5 s; monitor 2/s",
+        "100 N, 1 s; warm-up 0.5 s; monitor 2/s",
+    ]
     assert TrainConfig.load(folder / "config.yml").deployment == chosen
     manifest = json.loads((folder / "export" / "manifest.json").read_text())
     for key, value in chosen.items():
@@ -162,6 +171,7 @@ def test_write_records_the_choice_and_reexports(tmp_path, monkeypatch, capsys):
         (["residual_ppo", "--floors", "0"], "--floors: 0 is out of range: allowed 0 < E0 <= 100"),
         (["residual_ppo", "--windows", "nan"], "--windows: nan is out of range"),
         (["residual_ppo", "--warmups", "-1"], "--warmups: -1 is out of range: allowed 0 <= T"),
+        (["residual_ppo", "--rates", "101"], "--rates: 101 is out of range: allowed 0 <= GAMMA"),
         (["no_such_agent.zip"], "does not exist"),
     ],
 )

@@ -179,6 +179,27 @@ fn the_warmup_runs_in_the_controller_as_in_the_environment() {
 }
 
 #[test]
+fn the_harm_monitor_runs_in_the_controller_as_in_the_environment() {
+    // The monitor's share starts at zero and moves with the correlation of the readings'
+    // errors with the residual's delayed, filtered contributions: the controller replays the
+    // environment to the bit; the first command is the base's, and the episode is neither the
+    // base's nor the unsupervised one.
+    let config = residual_config_with(&[("residual_monitor_rate", Value::Float(5.0))]);
+    let dim = config.observation_dim();
+    for seed in [3, 7] {
+        assert_eq!(replay_actor(&config, seed), 3000);
+        let mut mlp = actor(dim, seed);
+        let mut commands =
+            |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
+        let monitored = commands(&config, 1.0);
+        let base = commands(&config, 0.0);
+        assert_eq!(monitored[0], base[0]);
+        assert_ne!(monitored, base);
+        assert_ne!(monitored, commands(&residual_config(), 1.0));
+    }
+}
+
+#[test]
 fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
     let plain = config(
         &[

@@ -154,6 +154,94 @@ proptest! {
     }
 }
 
+/// The harm monitor on a linear loop: the reading follows the command's contribution through
+/// a 10 ms delay and a 3 Hz low-pass (not the monitor's own sensitivity model), and the
+/// residual contributes `g` times the base's error. Returns the monitor's final factor θ and
+/// the loop's RMS error over the last 4 s, against the base's alone.
+fn monitored_loop(g: f64, rate: f64) -> (f64, f64, f64) {
+    let r = unclipped_residual(&[("residual_monitor_rate", rate)]);
+    let dt = 1.0e-3;
+    let mut s = exo_core::env::Supervisor::new(Some(&r), dt);
+    let mut line = std::collections::VecDeque::from(vec![0.0; 10]);
+    let (mut lifted, mut sum, mut sum_base) = (0.0, 0.0, 0.0);
+    let mut error = 0.0;
+    for k in 0..8000 {
+        let t = k as f64 * dt;
+        // The base's error: a gait-like periodic error.
+        let base =
+            5.0 * (std::f64::consts::TAU * t).sin() + 2.0 * (3.0 * std::f64::consts::TAU * t).cos();
+        s.update(&r, error, dt);
+        let c = g * base / 10.0;
+        line.push_back(s.share(&r) * c);
+        s.record(&r, c, dt);
+        lifted += (std::f64::consts::TAU * 3.0 * dt) * (line.pop_front().unwrap() * 10.0 - lifted);
+        error = base - lifted;
+        if k >= 4000 {
+            sum += error * error;
+            sum_base += base * base;
+        }
+    }
+    (
+        s.monitor_factor(&r),
+        (sum / 4000.0).sqrt(),
+        (sum_base / 4000.0).sqrt(),
+    )
+}
+
+#[test]
+fn the_monitor_opens_for_a_residual_that_lowers_the_error_and_not_for_one_that_raises_it() {
+    // A contribution along the error lowers it: θ opens fully and the loop tracks better than
+    // the base; one against the error raises it: θ stays near zero and the loop tracks as the
+    // base does, within 1 %.
+    let (theta, rms, base) = monitored_loop(0.5, 2.0);
+    assert!(theta > 0.99, "θ = {theta}");
+    assert!(rms < 0.8 * base, "{rms} against {base}");
+    let (theta, rms, base) = monitored_loop(-0.5, 2.0);
+    assert!(theta < 0.02, "θ = {theta}");
+    assert!(rms < 1.01 * base, "{rms} against {base}");
+}
+
+proptest! {
+    /// The harm monitor: the base alone at the start, a factor in [0, 1] that rises no faster
+    /// than `γ` per second, a share never above the floor's alone; a reset starts it again,
+    /// keeping its delay line.
+    #[test]
+    fn the_monitor_only_scales_the_residual_down_and_opens_no_faster_than_its_rate(
+        rate in 0.01f64..=20.0,
+        window in 1.0e-3f64..=2.0,
+        floor in prop_oneof![Just(0.0f64), 0.1f64..=5.0],
+        delay in 0.0f64..=0.05,
+        steps in proptest::collection::vec((-60.0f64..=60.0, -1.0f64..=1.0), 1..600),
+    ) {
+        let dt = 1.0e-3;
+        let r = unclipped_residual(&[
+            ("residual_monitor_rate", rate),
+            ("residual_monitor_window", window),
+            ("residual_monitor_delay", delay),
+            ("residual_error_floor", floor),
+            ("residual_error_window", 0.2),
+        ]);
+        let no_monitor = with_floor(floor, 0.2);
+        let mut s = exo_core::env::Supervisor::new(Some(&r), dt);
+        let fresh = s.clone();
+        let mut t = exo_core::env::Supervisor::default();
+        prop_assert_eq!(s.share(&r), 0.0);
+        for (k, (e, c)) in steps.iter().enumerate() {
+            s.update(&r, *e, dt);
+            t.update(&no_monitor, *e, dt);
+            let theta = s.monitor_factor(&r);
+            prop_assert!((0.0..=1.0).contains(&theta));
+            prop_assert!(theta <= rate * (k + 1) as f64 * dt * (1.0 + 1e-12));
+            prop_assert!(s.share(&r) <= t.share(&no_monitor));
+            prop_assert_eq!(s.share(&r), t.share(&no_monitor) * theta);
+            s.record(&r, *c, dt);
+        }
+        s.reset();
+        prop_assert_eq!(&s, &fresh);
+        prop_assert_eq!(s.share(&r), 0.0);
+    }
+}
+
 /// A residual configuration with scale 1, supervisor floor `floor` and window `window`.
 fn with_floor(floor: f64, window: f64) -> exo_core::env::Residual {
     unclipped_residual(&[
@@ -237,7 +325,7 @@ proptest! {
             }
         }
         s.reset();
-        prop_assert_eq!(s, exo_core::env::Supervisor::default());
+        prop_assert_eq!(&s, &exo_core::env::Supervisor::default());
         prop_assert_eq!(s.share(&r), 0.0);
         prop_assert_eq!(r.command_fraction(base, a, 10.0, s.share(&r)), base);
     }

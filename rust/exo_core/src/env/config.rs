@@ -105,6 +105,27 @@ crate::options_table! {
         /// agent observes converge and the start-up transient passes; the first command is the
         /// base's alone.
         warmup as "residual_warmup": f64 = 0.0, Bounds::range(0.0, 100.0), "s";
+        /// Rate `γ` of the supervisor's harm monitor (1/s; 0: none): a factor `θ ∈ [0, 1]` of
+        /// the residual's share that starts at zero (the base alone) and follows the
+        /// normalised gradient of the measured squared tracking error with respect to it (the
+        /// MIT rule), `θ̇ = γ ρ`, with `ρ ∈ [−1, 1]` the running correlation of the measured
+        /// error (reference minus reading) with the reading's sensitivity to the residual's
+        /// contribution: θ rises while the residual's contribution lowers the error, falls
+        /// while it raises it, and needs at least `1/γ` seconds to open fully.
+        monitor_rate as "residual_monitor_rate": f64 = 0.0, Bounds::range(0.0, 100.0), "1/s";
+        /// Time constant of the monitor's running correlation `ρ` (first-order filters of the
+        /// products, updated every control period from zero at the episode's start).
+        monitor_window as "residual_monitor_window": f64 = 0.5, Bounds::range(1.0e-3, 100.0), "s";
+        /// Cut-off of the monitor's sensitivity model (Hz): the reading's response to the
+        /// residual's contribution is taken as the contribution delayed by
+        /// `residual_monitor_delay` and passed through a first-order low-pass, the closed
+        /// loop's force response to an added command.
+        monitor_cutoff as "residual_monitor_cutoff": f64 = 5.0, Bounds::range(0.01, 1.0e3), "Hz";
+        /// Delay of the monitor's sensitivity model (s): the nominal rig's lag from a command to
+        /// the reading it moves, 15 ms (the servo's 5 ms loop delay, its velocity loop's group
+        /// delay `2ζ/ω_n` of 8.4 ms, the sensor's 1 ms delay and its 300 Hz low-pass), rounded
+        /// to whole control periods.
+        monitor_delay as "residual_monitor_delay": f64 = 0.015, Bounds::range(0.0, 0.25), "s";
     }
 }
 

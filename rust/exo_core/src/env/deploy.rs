@@ -160,7 +160,7 @@ impl RealtimeController {
         };
         Ok(Self {
             obs: vec![0.0; config.observation_dim()],
-            supervisor: Supervisor::default(),
+            supervisor: Supervisor::new(config.residual.as_ref(), config.control_dt),
             config,
             policy,
             estimates,
@@ -276,7 +276,14 @@ impl RealtimeController {
                 f64::from(a[0])
             }
         };
-        Ok(self.command_fraction() * RATED_SPEED)
+        let fraction = self.command_fraction();
+        if let (Some(r), Policy::Learned { base: Some(_), .. }) =
+            (&self.config.residual, &self.policy)
+        {
+            let c = r.contribution(self.action, self.last.force);
+            self.supervisor.record(r, c, self.config.control_dt);
+        }
+        Ok(fraction * RATED_SPEED)
     }
 
     /// The command fraction of the held action (the environment's `command_fraction`).

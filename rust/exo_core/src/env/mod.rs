@@ -174,6 +174,7 @@ impl ForceEnv {
             .cloned()
             .unwrap_or(Reference::Constant(0.0));
         Ok(Self {
+            supervisor: residual::Supervisor::new(config.residual.as_ref(), config.control_dt),
             base,
             estimates,
             base_next: 0.0,
@@ -200,7 +201,6 @@ impl ForceEnv {
             travel_origin: 0.0,
             base_slot,
             shadow,
-            supervisor: residual::Supervisor::default(),
             potential: 0.0,
             needs_reset: true,
         })
@@ -383,6 +383,7 @@ impl ForceEnv {
     pub(crate) fn begin_period(&mut self) -> f64 {
         self.set_bend();
         let fraction = self.command_fraction(self.progress.action);
+        self.record_contribution(self.progress.action);
         self.latency.push(fraction * RATED_SPEED)
     }
 

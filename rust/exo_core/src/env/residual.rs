@@ -59,25 +59,67 @@ impl Shadow {
     }
 }
 
-/// The supervisor of `residual_error_floor` and `residual_warmup`: the running mean square of
-/// the measured tracking error and the time since the episode's start, from which the
-/// residual's share of its action follows ([`super::config::Residual::error_floor`],
-/// [`super::config::Residual::warmup`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// The supervisor of `residual_error_floor`, `residual_warmup` and `residual_monitor_rate`:
+/// the running mean square of the measured tracking error, the time since the episode's start
+/// and the harm monitor's state, from which the residual's share of its action follows
+/// ([`super::config::Residual::error_floor`], [`super::config::Residual::warmup`],
+/// [`super::config::Residual::monitor_rate`]).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Supervisor {
     mean_square: f64,
     periods: u64,
     period: f64,
+    monitor: Monitor,
+}
+
+/// The harm monitor's state: the residual's recent contributions (the sensitivity model's
+/// delay line), the sensitivity of the reading to the residual (their low-pass), the running
+/// moments of the error and the sensitivity, and the factor θ (zero at the episode's start).
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Monitor {
+    delayed: Vec<f64>,
+    next: usize,
+    sensitivity: f64,
+    cross: f64,
+    error_square: f64,
+    sensitivity_square: f64,
+    theta: f64,
+}
+
+impl Monitor {
+    /// The running correlation ρ of the error with the sensitivity (0 before either moves).
+    fn correlation(&self) -> f64 {
+        let scale = self.error_square * self.sensitivity_square;
+        if scale > 0.0 {
+            (self.cross / scale.sqrt()).clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    }
 }
 
 impl Supervisor {
-    /// Forgets the episode (the running mean square and the time start from zero).
-    #[inline]
-    pub fn reset(&mut self) {
-        *self = Self::default();
+    /// A supervisor for `residual` (if any) at control period `dt` (s), with the harm
+    /// monitor's delay line allocated: nothing allocates while it runs.
+    pub fn new(residual: Option<&super::config::Residual>, dt: f64) -> Self {
+        let mut s = Self::default();
+        if let Some(r) = residual.filter(|r| r.monitor_rate > 0.0) {
+            s.monitor.delayed = vec![0.0; (r.monitor_delay / dt).round() as usize];
+        }
+        s
     }
 
-    /// Takes in the measured tracking error `error` (N) of a control period of `dt` seconds.
+    /// Forgets the episode (the running mean square, the monitor and the time start from zero).
+    #[inline]
+    pub fn reset(&mut self) {
+        let mut delayed = std::mem::take(&mut self.monitor.delayed);
+        delayed.fill(0.0);
+        *self = Self::default();
+        self.monitor.delayed = delayed;
+    }
+
+    /// Takes in the measured tracking error `error` (N, reference minus reading) of a control
+    /// period of `dt` seconds.
     #[inline]
     pub fn update(&mut self, residual: &super::config::Residual, error: f64, dt: f64) {
         self.periods += 1;
@@ -85,6 +127,37 @@ impl Supervisor {
         if residual.error_floor > 0.0 {
             let k = (dt / residual.error_window).min(1.0);
             self.mean_square += k * (error * error - self.mean_square);
+        }
+        if residual.monitor_rate > 0.0 {
+            let m = &mut self.monitor;
+            let k = (dt / residual.monitor_window).min(1.0);
+            m.cross += k * (error * m.sensitivity - m.cross);
+            m.error_square += k * (error * error - m.error_square);
+            m.sensitivity_square += k * (m.sensitivity * m.sensitivity - m.sensitivity_square);
+            // A contribution that raises the reading lowers `error`: the squared error falls
+            // with θ where the two are positively correlated.
+            m.theta = (m.theta + residual.monitor_rate * m.correlation() * dt).clamp(0.0, 1.0);
+        }
+    }
+
+    /// Takes in the contribution the residual makes to a control period's command at full
+    /// share (fraction of the rated speed: `α d(a)`, zero while the gate holds it back), for the
+    /// monitor's sensitivity: the contribution of `residual_monitor_delay` ago (of a
+    /// supervisor made by [`Supervisor::new`]; none without) through the low-pass.
+    #[inline]
+    pub fn record(&mut self, residual: &super::config::Residual, contribution: f64, dt: f64) {
+        if residual.monitor_rate > 0.0 {
+            let m = &mut self.monitor;
+            let delayed = match m.delayed.get_mut(m.next) {
+                Some(slot) => {
+                    let out = std::mem::replace(slot, contribution);
+                    m.next = (m.next + 1) % m.delayed.len();
+                    out
+                }
+                None => contribution,
+            };
+            let k = (std::f64::consts::TAU * residual.monitor_cutoff * dt).min(1.0);
+            m.sensitivity += k * (delayed - m.sensitivity);
         }
     }
 
@@ -94,6 +167,16 @@ impl Supervisor {
         self.mean_square.sqrt()
     }
 
+    /// The harm monitor's factor θ ∈ [0, 1] (zero at the episode's start; 1 without a monitor).
+    #[inline]
+    pub fn monitor_factor(&self, residual: &super::config::Residual) -> f64 {
+        if residual.monitor_rate > 0.0 {
+            self.monitor.theta
+        } else {
+            1.0
+        }
+    }
+
     /// The time taken in since the episode's start (s): the control periods times their length.
     #[inline]
     pub fn elapsed(&self) -> f64 {
@@ -101,7 +184,8 @@ impl Supervisor {
     }
 
     /// The residual's share of its action: `clamp(ē/e₀ − 1, 0, 1)` (1 without a floor), times
-    /// `min(1, t/T_w)` during the warm-up (`t` the time since the episode's start).
+    /// `min(1, t/T_w)` during the warm-up (`t` the time since the episode's start), times the
+    /// harm monitor's θ.
     #[inline]
     pub fn share(&self, residual: &super::config::Residual) -> f64 {
         let floor = residual.error_floor;
@@ -110,6 +194,7 @@ impl Supervisor {
         } else {
             1.0
         };
+        let share = share * self.monitor_factor(residual);
         if residual.warmup > 0.0 {
             share * (self.elapsed() / residual.warmup).min(1.0)
         } else {
@@ -134,6 +219,17 @@ impl super::config::Residual {
             total.clamp(-1.0, 1.0)
         } else {
             total
+        }
+    }
+
+    /// The contribution of a residual action `a` to the command at full share, at force
+    /// reading `force` (fraction of the rated speed): `α d(a)`, zero below the gate.
+    #[inline]
+    pub fn contribution(&self, a: f64, force: f64) -> f64 {
+        if self.gate > 0.0 && force < self.gate {
+            0.0
+        } else {
+            self.scale * self.past_deadband(a)
         }
     }
 
@@ -175,6 +271,16 @@ impl ForceEnv {
         if let Some(r) = self.config.residual.as_ref() {
             let measured = self.info.force_ref - self.info.force_measured;
             self.supervisor.update(r, measured, self.config.control_dt);
+        }
+    }
+
+    /// Takes the residual's contribution to this control period's command (at full share)
+    /// into the supervisor's harm monitor.
+    #[inline]
+    pub(super) fn record_contribution(&mut self, a: f64) {
+        if let Some(r) = self.config.residual.as_ref() {
+            let c = r.contribution(a, self.info.force_measured);
+            self.supervisor.record(r, c, self.config.control_dt);
         }
     }
 
