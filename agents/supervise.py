@@ -64,7 +64,7 @@ WINDOWS = (1.0, 3.0)
 #: not give (docs/agents.md); ``--warmups 0 1 2`` tries them.
 WARMUPS = (0.0,)
 #: The candidate harm-monitor rates γ (1/s; 0: none; ``residual_monitor_rate``, docs/model.md).
-MONITOR_RATES = (0.0, 0.5, 1.0, 2.0)
+MONITOR_RATES = (0.0, 0.5, 0.75, 1.0, 2.0)
 RECORD = "supervisor.json"
 #: ``--write`` refuses (without ``--force``) a choice that keeps less of the agent's validation
 #: gain over its base than this: a supervisor that all but switches the agent off.

@@ -209,10 +209,12 @@ def test_write_refuses_a_supervisor_that_switches_the_agent_off(tmp_path, monkey
     monkeypatch.setattr(supervise, "measure", lambda *a, **k: (base, entries))
     folder = shipped_copy(tmp_path)
     before = (folder / "config.yml").read_text()
+    record = folder / supervise.RECORD
+    record_before = record.read_text() if record.exists() else None
     with pytest.raises(SystemExit):
         supervise.main([str(folder / "model.zip"), "--write", "--no-progress"])
     captured = capsys.readouterr()
     assert "keeps 5 % of the unsupervised agent's validation gain" in captured.out
     assert "nothing written: 2.5 N, 2 s keeps 5 % of the agent's gain" in captured.err
     assert (folder / "config.yml").read_text() == before
-    assert not (folder / supervise.RECORD).exists()
+    assert (record.read_text() if record.exists() else None) == record_before

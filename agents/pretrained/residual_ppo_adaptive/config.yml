@@ -47,3 +47,5 @@ versions:
   python: 3.11.7
 wall_time_s: 1288.2
 timesteps: 3002368
+deployment:
+  residual_monitor_rate: 0.75
