@@ -293,7 +293,11 @@ class BowdenForceResidualEnv(BowdenForceEnv):
 
     ## Rewards
 
-    As ``BowdenForce-v0``; the command-rate term acts on the summed command.
+    As ``BowdenForce-v0``; the command-rate term acts on the summed command. ``info`` also
+    carries ``residual_share``: the supervisor's share of the residual in the last control
+    period's command (1 without a supervisor; the product of the floor's, the warm-up's and the
+    harm monitor's factors with one, ``residual_error_floor``, ``residual_warmup``,
+    ``residual_monitor_rate``; the gate aside). It is 0 in ``BowdenForce-v0``.
 
     ## Arguments
 

@@ -190,6 +190,7 @@ def test_the_supervisor_leaves_a_base_that_tracks_within_its_floor_alone():
         _, _, terminated, truncated, info = env.step(np.full(1, a, dtype=np.float32))
         expected = np.clip(base + 0.5 * share * a, -1.0, 1.0) * 26.179938779914941
         assert info["command"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        assert info["residual_share"] == pytest.approx(share, rel=1e-9, abs=1e-12)
         shares.append(share)
         e = info["force_ref"] - info["force_measured"]
         mean_square += min(1e-3 / window, 1.0) * (e * e - mean_square)
@@ -227,36 +228,50 @@ def test_the_warmup_brings_the_residual_in_over_the_start_of_an_episode():
         BowdenForceResidualEnv(residual_warmup=-0.5)
 
 
-def _feedback_episode(gain: float, base: str, **kw) -> tuple[float, list[float]]:
+def _feedback_episode(gain: float, base: str, **kw) -> tuple[float, list[float], list[float]]:
     """The knee-gait episode of the nominal rig with a residual that adds ``gain`` times the
-    observed tracking error (reference minus reading, scaled): its RMS error (N) and commands."""
+    observed tracking error (reference minus reading, scaled): its RMS error (N), commands and
+    the supervisor's shares."""
     env = BowdenForceResidualEnv(base=base, residual_scale=0.5, reference="knee", **kw)
     obs, _ = env.reset(seed=3)
     i = list(env.observation_names).index("tracking_error")
-    errors, commands, done = [], [], False
+    errors, commands, shares, done = [], [], [], False
     while not done:
         action = np.clip(gain * obs[i : i + 1], -1.0, 1.0).astype(np.float32)
         obs, _, terminated, truncated, info = env.step(action)
         errors.append(info["force_ref"] - info["force"])
         commands.append(info["command"])
+        shares.append(info["residual_share"])
         done = terminated or truncated
-    return float(np.sqrt(np.mean(np.square(errors)))), commands
+    return float(np.sqrt(np.mean(np.square(errors)))), commands, shares
 
 
 def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_that_lowers_it():
     # Against the error (a = −2 e): unsupervised it raises DOB+FFPD's error by a fifth; the
     # monitor keeps the episode the base's within 0.5 %, its first command the base's own.
-    base, base_commands = _feedback_episode(0.0, "dob_ffpd")
-    plain, _ = _feedback_episode(-2.0, "dob_ffpd")
-    held, held_commands = _feedback_episode(-2.0, "dob_ffpd", residual_monitor_rate=2.0)
+    base, base_commands, unsupervised = _feedback_episode(0.0, "dob_ffpd")
+    plain, _, _ = _feedback_episode(-2.0, "dob_ffpd")
+    held, held_commands, shares = _feedback_episode(-2.0, "dob_ffpd", residual_monitor_rate=2.0)
     assert plain > 1.1 * base
     assert held < 1.005 * base
     assert held_commands[0] == base_commands[0]
+    # info["residual_share"] is the monitor's factor: zero at the start and small throughout
+    # here (the correlation is noisy where the gait is quiet); the whole residual without a
+    # supervisor.
+    assert shares[0] == 0.0 and np.mean(shares) < 0.1 and max(shares) < 0.3
+    assert set(unsupervised) == {1.0}
     # Along the error (a = 0.5 e) on PD, which it helps: the monitor lets it in.
-    base, _ = _feedback_episode(0.0, "pd")
-    plain, _ = _feedback_episode(0.5, "pd")
-    passed, _ = _feedback_episode(0.5, "pd", residual_monitor_rate=2.0)
+    base, _, _ = _feedback_episode(0.0, "pd")
+    plain, _, _ = _feedback_episode(0.5, "pd")
+    passed, _, shares = _feedback_episode(0.5, "pd", residual_monitor_rate=2.0)
     assert plain < 0.97 * base and passed < 0.97 * base
+    assert shares[0] < 0.01 and max(shares) > 0.9
+    # The share rises no faster than γ = 2 per second.
+    assert all(s <= 2.0 * 1e-3 * (k + 1) + 1e-12 for k, s in enumerate(shares))
+    # The plain environment has no residual.
+    plain_env = gym.make(PLAIN)
+    plain_env.reset(seed=0)
+    assert plain_env.step(np.zeros(1, np.float32))[4]["residual_share"] == 0.0
     for name, value, allowed in (
         ("residual_monitor_rate", -1.0, "0 <= residual_monitor_rate <= 100"),
         ("residual_monitor_window", 0.0, "0.001 <= residual_monitor_window <= 100"),

@@ -55,6 +55,7 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     d.set_item("reward_shaping", info.reward_shaping)?;
     d.set_item("reward_tracking_base", info.reward_tracking_base)?;
     d.set_item("reward_safety", info.reward_safety)?;
+    d.set_item("residual_share", info.residual_share)?;
     Ok(d)
 }
 

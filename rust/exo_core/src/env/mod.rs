@@ -74,6 +74,10 @@ pub struct StepInfo {
     /// Tracking part of the reward of the base alone on the same episode (residual
     /// environments with `residual_harm`; 0 once the base's own episode has ended).
     pub reward_tracking_base: f64,
+    /// The supervisor's share of the residual in the last control period's command (residual
+    /// environments: 1 without a supervisor; the floor's, warm-up's and harm monitor's
+    /// factors with one; the gate aside); 0 in the plain environment.
+    pub residual_share: f64,
 }
 
 /// Result of one agent step.
@@ -333,6 +337,7 @@ impl ForceEnv {
             estimates.reset();
         }
         self.supervisor.reset();
+        self.info.residual_share = self.residual_share();
         self.write_obs(obs);
         self.observe_base(obs);
         Ok(())
@@ -384,6 +389,7 @@ impl ForceEnv {
         self.set_bend();
         let fraction = self.command_fraction(self.progress.action);
         self.record_contribution(self.progress.action);
+        self.info.residual_share = self.residual_share();
         self.latency.push(fraction * RATED_SPEED)
     }
 

@@ -274,6 +274,16 @@ impl ForceEnv {
         }
     }
 
+    /// The supervisor's share of the residual now (1 without a supervisor; 0 in the plain
+    /// environment).
+    #[inline]
+    pub(super) fn residual_share(&self) -> f64 {
+        self.config
+            .residual
+            .as_ref()
+            .map_or(0.0, |r| self.supervisor.share(r))
+    }
+
     /// Takes the residual's contribution to this control period's command (at full share)
     /// into the supervisor's harm monitor.
     #[inline]
