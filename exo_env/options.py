@@ -15,34 +15,6 @@ from typing import Any
 #: The reset options the environments accept.
 RESET_OPTIONS = ("params",)
 
-#: The environment keywords that change what an agent observes or what its action does: an
-#: agent acts as trained only with its training values of these (the others — parameters,
-#: randomisation, reference, episode length, reward weights, pre-tensioning — set the conditions
-#: it is evaluated on).
-AGENT_KEYWORDS = (
-    "control_dt",
-    "action_repeat",
-    "preview",
-    "observe_travel",
-    "observe_stiffness",
-    "observe_friction",
-    "payout_limit",
-    "base",
-    "base_settings",
-    "residual_scale",
-    "residual_gate",
-    "residual_deadband",
-    "residual_error_floor",
-    "residual_error_window",
-    "residual_warmup",
-    "residual_monitor_rate",
-    "residual_monitor_window",
-    "residual_monitor_cutoff",
-    "residual_monitor_delay",
-    "observe_base",
-    "clip_command",
-)
-
 #: The agent keywords that may be set after training, for deployment (``config.yml``'s
 #: ``deployment``): the residual supervisor, which only ever scales the trained residual
 #: towards zero (where the base tracks well, during a warm-up at the episode's start, and
@@ -56,6 +28,28 @@ DEPLOYMENT_KEYWORDS = (
     "residual_monitor_window",
     "residual_monitor_cutoff",
     "residual_monitor_delay",
+)
+
+#: The environment keywords that change what an agent observes or what its action does: an
+#: agent acts as trained only with its training values of these, and its deployment values of
+#: :data:`DEPLOYMENT_KEYWORDS` (the others — parameters, randomisation, reference, episode
+#: length, reward weights, pre-tensioning — set the conditions it is evaluated on).
+AGENT_KEYWORDS = (
+    "control_dt",
+    "action_repeat",
+    "preview",
+    "observe_travel",
+    "observe_stiffness",
+    "observe_friction",
+    "payout_limit",
+    "base",
+    "base_settings",
+    "residual_scale",
+    "residual_gate",
+    "residual_deadband",
+    *DEPLOYMENT_KEYWORDS,
+    "observe_base",
+    "clip_command",
 )
 
 
