@@ -276,22 +276,21 @@ impl RealtimeController {
                 f64::from(a[0])
             }
         };
-        let fraction = self.command_fraction();
-        if let (Some(r), Policy::Learned { base: Some(_), .. }) =
-            (&self.config.residual, &self.policy)
-        {
-            let c = r.contribution(self.action, self.last.force);
-            self.supervisor.record(r, c, self.config.control_dt);
-        }
-        Ok(fraction * RATED_SPEED)
+        Ok(self.command_fraction() * RATED_SPEED)
     }
 
-    /// The command fraction of the held action (the environment's `command_fraction`).
-    fn command_fraction(&self) -> f64 {
+    /// The command fraction of the held action (the environment's `period_command_fraction`):
+    /// the residual's contribution at full share goes into the supervisor's harm monitor.
+    fn command_fraction(&mut self) -> f64 {
         let a = self.action;
         let fraction = match (&self.config.residual, &self.policy) {
             (Some(r), Policy::Learned { base: Some(_), .. }) => {
-                r.command_fraction(self.base_next, a, self.last.force, self.supervisor.share(r))
+                let force = self.last.force;
+                let fraction =
+                    r.command_fraction(self.base_next, a, force, self.supervisor.share(r));
+                let c = r.contribution(a, force);
+                self.supervisor.record(r, c, self.config.control_dt);
+                fraction
             }
             _ => a,
         };

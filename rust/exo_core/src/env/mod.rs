@@ -340,9 +340,7 @@ impl ForceEnv {
     #[inline]
     pub(crate) fn begin_period(&mut self) -> f64 {
         self.set_bend();
-        let fraction = self.command_fraction(self.progress.action);
-        self.record_contribution(self.progress.action);
-        self.info.residual_share = self.residual_share();
+        let fraction = self.period_command_fraction(self.progress.action);
         self.latency.push(fraction * RATED_SPEED)
     }
 

@@ -211,7 +211,7 @@ impl super::config::Residual {
     /// while the reading is below the gate or the share is zero.
     #[inline]
     pub fn command_fraction(&self, base: f64, a: f64, force: f64, share: f64) -> f64 {
-        if (self.gate > 0.0 && force < self.gate) || share <= 0.0 {
+        if self.gated(force) || share <= 0.0 {
             return base;
         }
         let total = base + self.scale * share * self.past_deadband(a);
@@ -226,11 +226,17 @@ impl super::config::Residual {
     /// reading `force` (fraction of the rated speed): `α d(a)`, zero below the gate.
     #[inline]
     pub fn contribution(&self, a: f64, force: f64) -> f64 {
-        if self.gate > 0.0 && force < self.gate {
+        if self.gated(force) {
             0.0
         } else {
             self.scale * self.past_deadband(a)
         }
+    }
+
+    /// Whether the gate holds the residual back at force reading `force` (N).
+    #[inline]
+    fn gated(&self, force: f64) -> bool {
+        self.gate > 0.0 && force < self.gate
     }
 
     /// The action past the deadband `δ`: `sign(a) max(0, |a| − δ) / (1 − δ)`, zero for
@@ -253,16 +259,32 @@ impl ForceEnv {
     /// payout limit.
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
+        self.command_fraction_at(a, self.residual_share())
+    }
+
+    /// [`Self::command_fraction`] at the supervisor's share `share`.
+    #[inline]
+    fn command_fraction_at(&self, a: f64, share: f64) -> f64 {
         let fraction = match &self.config.residual {
             None => a,
-            Some(r) => r.command_fraction(
-                self.base_next,
-                a,
-                self.info.force_measured,
-                self.supervisor.share(r),
-            ),
+            Some(r) => r.command_fraction(self.base_next, a, self.info.force_measured, share),
         };
         self.config.limit_payout(fraction, self.travel())
+    }
+
+    /// A control period's command fraction for the action `a` ([`Self::command_fraction`]):
+    /// the share it is given goes into `info.residual_share`, and the residual's contribution
+    /// at full share into the supervisor's harm monitor.
+    #[inline]
+    pub(super) fn period_command_fraction(&mut self, a: f64) -> f64 {
+        let share = self.residual_share();
+        let fraction = self.command_fraction_at(a, share);
+        self.info.residual_share = share;
+        if let Some(r) = self.config.residual.as_ref() {
+            let c = r.contribution(a, self.info.force_measured);
+            self.supervisor.record(r, c, self.config.control_dt);
+        }
+        fraction
     }
 
     /// Takes the control period's measured tracking error into the supervisor.
@@ -282,16 +304,6 @@ impl ForceEnv {
             .residual
             .as_ref()
             .map_or(0.0, |r| self.supervisor.share(r))
-    }
-
-    /// Takes the residual's contribution to this control period's command (at full share)
-    /// into the supervisor's harm monitor.
-    #[inline]
-    pub(super) fn record_contribution(&mut self, a: f64) {
-        if let Some(r) = self.config.residual.as_ref() {
-            let c = r.contribution(a, self.info.force_measured);
-            self.supervisor.record(r, c, self.config.control_dt);
-        }
     }
 
     /// The base controller's action for an observation, rounded to `f32` as a policy's would be.
