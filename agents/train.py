@@ -61,12 +61,14 @@ from agents.config import (
     ALGORITHMS,
     LIMITS,
     PROJECT_KEYS,
+    SCHEDULES,
     SEED_LIMIT,
     ConfigError,
     TrainConfig,
     check_hyperparams,
     load_yaml,
     out_of_range,
+    schedule,
 )
 from agents.models import (
     CONFIG_FILE,
@@ -162,6 +164,9 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
     # A copy: SB3 writes into policy_kwargs (SAC sets use_sde there), and the run's config
     # records what was asked for.
     kwargs = copy.deepcopy({k: v for k, v in config.items() if k not in PROJECT_KEYS})
+    for name, algos in SCHEDULES.items():
+        if name in kwargs and algo in algos:
+            kwargs[name] = schedule(name, kwargs[name])
     if algo == "td3" and config.get("action_noise_std"):
         n = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(

@@ -156,6 +156,23 @@ def test_normalised_training_evaluates_with_its_statistics(tmp_path, normalize, 
             load_policy(f"sb3:{out / 'model.zip'}")
 
 
+def test_a_linear_learning_rate_falls_during_training_and_the_model_loads(tmp_path):
+    from stable_baselines3 import PPO
+
+    out = tmp_path / "lin"
+    args = ["--algo", "ppo", "--env", ENV, "--timesteps", "1024", "--n-envs", "2"]
+    args += ["--set", "n_steps=128", "--set", "batch_size=128", "--set", "learning_rate=lin_1e-3"]
+    train.main([*args, "--eval-freq", "512", "--eval-episodes", "1", "--out", str(out)])
+    model = PPO.load(out / "model.zip", device="cpu")
+    # Four updates, after 256, 512, 768 and 1024 steps: the last ran at 0 progress remaining.
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3)
+    assert model.lr_schedule(0.25) == pytest.approx(2.5e-4)
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.0
+    assert yaml.safe_load((out / "config.yml").read_text())["hyperparams"]["learning_rate"] == (
+        "lin_1e-3"
+    )
+
+
 def test_bad_normalize_setting_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         train.main(["--timesteps", "256", "--set", "normalize=both", "--out", str(tmp_path)])

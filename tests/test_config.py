@@ -92,3 +92,23 @@ def test_the_algorithm_table_drives_the_command_line_and_the_loader():
         model = load_model(PRETRAINED / name / "model.zip")
         assert type(model.predictor).__name__ in (ALGORITHMS[model.algo], "_Normalized")
         assert model.env_id == TrainConfig.load(Path(model.path).parent / "config.yml").env_id
+
+
+def test_a_linear_schedule_falls_from_its_value_to_zero_over_training():
+    from agents.config import schedule
+
+    for name in ("learning_rate", "clip_range"):
+        f = schedule(name, "lin_3e-4")
+        # stable-baselines3 calls it with the progress remaining: 1 at the start, 0 at the end.
+        assert [f(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([3e-4, 1.5e-4, 0.0])
+    assert schedule("learning_rate", 1e-4) == 1e-4  # a number stays a constant
+    config = TrainConfig("ppo", ENV, hyperparams={"learning_rate": "lin_1e-3"})
+    assert config.to_dict()["hyperparams"]["learning_rate"] == "lin_1e-3"  # recorded as set
+
+
+@pytest.mark.parametrize("value", ["lin_", "lin_x", "lin_-1e-4", "lin_0", "3e-4", -1.0, 0, True])
+@pytest.mark.parametrize("name", ["learning_rate", "clip_range"])
+def test_a_bad_schedule_is_a_clear_error_naming_the_hyperparameter(name, value):
+    message = rf"hyperparams\.{name} must be a positive number or lin_"
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig("ppo", ENV, hyperparams={name: value})

@@ -717,6 +717,15 @@ CASES = [
         r"--set: unknown hyperparameter 'learning_rat' for ppo \(did you mean 'learning_rate'\?\)",
     ),
     Case(
+        "cli-train-schedule",
+        "command line",
+        "exo-train --set learning_rate=lin_fast --timesteps 256",
+        _cli(_train, ["--set", "learning_rate=lin_fast", "--timesteps", "256"]),
+        SystemExit,
+        r"hyperparams\.learning_rate must be a positive number or lin_<positive number> \(a "
+        r"linear fall to 0 over training, e\.g\. lin_3e-4\), got 'lin_fast'",
+    ),
+    Case(
         "cli-train-env-key",
         "command line",
         "exo-train --set env_kwargs.residual_scal=0.5 --timesteps 256",
