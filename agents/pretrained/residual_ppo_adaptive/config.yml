@@ -1,6 +1,6 @@
 algo: ppo
 env_id: exo_env/BowdenForceResidual-v0
-seed: 1
+seed: 2
 hyperparams:
   n_envs: 16
   n_timesteps: 3000000
@@ -10,13 +10,13 @@ hyperparams:
   env_kwargs:
     randomize: true
     residual_scale: 1.0
-    base: dob_ffpd_adaptive_robust
     observe_stiffness: true
     observe_friction: true
     residual_weight: 0.05
-    residual_gate: 2.0
     residual_harm: 1.0
-  learning_rate: 0.0003
+    base: dob_ffpd_adaptive_robust
+    residual_gate: 2.0
+  learning_rate: lin_3e-4
   n_steps: 256
   batch_size: 1024
   n_epochs: 10
@@ -33,19 +33,21 @@ eval_freq: 200000
 eval_episodes: 8
 checkpoint_freq: 50000
 command: python -m agents.train --algo ppo --env exo_env/BowdenForceResidual-v0 --seed
-  1 --threads 1 --no-progress --out /tmp/rl/A2 --set env_kwargs.base=dob_ffpd_adaptive_robust
+  2 --threads 1 --no-progress --out /tmp/rl2/L2 --set env_kwargs.base=dob_ffpd_adaptive_robust
   --set env_kwargs.observe_stiffness=true --set env_kwargs.observe_friction=true --set
   env_kwargs.residual_weight=0.05 --set env_kwargs.residual_gate=2.0 --set env_kwargs.residual_harm=1.0
-  --eval-freq 200000
-train_seeds: env i starts from seed 10000 + i
+  --set learning_rate=lin_3e-4 --eval-freq 200000
+train_seeds: env i starts from seed 20000 + i
 eval_seeds: 'held-out: env i starts from seed 1000000000 + i'
 versions:
   exo_env: 0.1.0
   stable_baselines3: 2.9.2
-  torch: 2.15.0+cu132
+  torch: 2.16.0+cu132
   gymnasium: 1.4.0
   python: 3.11.7
-wall_time_s: 1288.2
+wall_time_s: 623.4
 timesteps: 3002368
 deployment:
-  residual_monitor_rate: 0.75
+  residual_error_floor: 1.0
+  residual_error_window: 1.0
+  residual_monitor_rate: 2.0
