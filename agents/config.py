@@ -37,7 +37,6 @@ load with the defaults; ``seed`` and ``hyperparams`` default to 0 and none.
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
@@ -95,48 +94,6 @@ LIMITS: dict[str, tuple[int, int | None]] = {
     "eval_episodes": (1, None),
     "checkpoint_freq": (1, None),
 }
-
-
-#: Hyperparameters that take a schedule over training (stable-baselines3 calls it with the
-#: progress remaining, 1 at the start and 0 at the end): a number (constant) or
-#: ``"lin_<value>"``, falling linearly from ``value`` to 0 (rl-baselines3-zoo's notation).
-SCHEDULES: dict[str, tuple[str, ...]] = {
-    "learning_rate": tuple(ALGORITHMS),
-    "clip_range": ("ppo",),
-}
-#: The prefix of a linear schedule.
-LINEAR = "lin_"
-
-
-def schedule_start(name: str, value: Any) -> float:
-    """The value at the start of training of the schedule ``value`` of the hyperparameter
-    ``name`` (a positive number or ``"lin_<positive number>"``); :class:`ConfigError` naming
-    ``name`` and what it takes for anything else."""
-    number = value
-    if isinstance(value, str) and value.startswith(LINEAR):
-        try:
-            number = float(value.removeprefix(LINEAR))
-        except ValueError:
-            number = None
-    ok = isinstance(number, (int, float)) and not isinstance(number, bool)
-    if not ok or not math.isfinite(number) or number <= 0:
-        raise ConfigError(
-            f"hyperparams.{name} must be a positive number or {LINEAR}<positive number> (a "
-            f"linear fall to 0 over training, e.g. {LINEAR}3e-4), got {value!r}"
-        )
-    return float(number)
-
-
-def schedule(name: str, value: Any) -> Any:
-    """What stable-baselines3 takes for the hyperparameter ``name`` set to ``value``: the number
-    itself, or for ``"lin_<v>"`` its ``LinearSchedule`` from ``v`` at the first update to 0 at
-    the last (:func:`schedule_start` checks the value)."""
-    start = schedule_start(name, value)
-    if not isinstance(value, str):
-        return value
-    from stable_baselines3.common.utils import LinearSchedule
-
-    return LinearSchedule(start, 0.0, 1.0)
 
 
 def out_of_range(name: str, value: Any, low: int, high: int | None) -> str | None:
@@ -470,9 +427,9 @@ class TrainConfig:
         if env_kwargs is not None and not isinstance(env_kwargs, dict):
             raise ConfigError(f"hyperparams.env_kwargs must be a mapping, got {env_kwargs!r}")
         normalize_flags(self.hyperparams.get("normalize"))
-        for name, algos in SCHEDULES.items():
-            if name in self.hyperparams and self.algo in algos:
-                schedule_start(name, self.hyperparams[name])
+        from agents.schedules import check_schedules
+
+        check_schedules(self.algo, self.hyperparams)
         if not isinstance(self.deployment, dict):
             raise ConfigError(f"deployment must be a mapping, got {self.deployment!r}")
         for key in self.deployment:

@@ -61,14 +61,12 @@ from agents.config import (
     ALGORITHMS,
     LIMITS,
     PROJECT_KEYS,
-    SCHEDULES,
     SEED_LIMIT,
     ConfigError,
     TrainConfig,
     check_hyperparams,
     load_yaml,
     out_of_range,
-    schedule,
 )
 from agents.models import (
     CONFIG_FILE,
@@ -76,6 +74,7 @@ from agents.models import (
     NORMALIZER_FILE,
     algorithm_class,
 )
+from agents.schedules import SCHEDULES, schedule
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
 #: First seed of the validation conditions of the evaluation callback (model selection); the

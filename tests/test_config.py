@@ -95,7 +95,7 @@ def test_the_algorithm_table_drives_the_command_line_and_the_loader():
 
 
 def test_a_linear_schedule_falls_from_its_value_to_zero_over_training():
-    from agents.config import schedule
+    from agents.schedules import schedule
 
     for name in ("learning_rate", "clip_range"):
         f = schedule(name, "lin_3e-4")
