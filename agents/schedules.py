@@ -12,9 +12,7 @@ from typing import Any
 
 from agents.config import ALGORITHMS, ConfigError
 
-#: Hyperparameters that take a schedule over training (stable-baselines3 calls it with the
-#: progress remaining, 1 at the start and 0 at the end): a number (constant) or
-#: ``"lin_<value>"``, falling linearly from ``value`` to 0 (rl-baselines3-zoo's notation).
+#: The hyperparameters that take a schedule, with the algorithms whose constructors take them.
 SCHEDULES: dict[str, tuple[str, ...]] = {
     "learning_rate": tuple(ALGORITHMS),
     "clip_range": ("ppo",),
@@ -57,6 +55,10 @@ def schedule(name: str, value: Any) -> Any:
 def check_schedules(algo: str, hyperparams: Mapping[str, Any]) -> None:
     """:class:`ConfigError` for the first scheduled hyperparameter of ``hyperparams`` (a run of
     ``algo``) whose value is not a positive number or ``lin_<positive number>``."""
-    for name, algos in SCHEDULES.items():
-        if name in hyperparams and algo in algos:
-            schedule_start(name, hyperparams[name])
+    for name in scheduled(algo, hyperparams):
+        schedule_start(name, hyperparams[name])
+
+
+def scheduled(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
+    """The entries of ``hyperparams`` that are schedules for a run of ``algo``."""
+    return [name for name, algos in SCHEDULES.items() if name in hyperparams and algo in algos]

@@ -74,7 +74,7 @@ from agents.models import (
     NORMALIZER_FILE,
     algorithm_class,
 )
-from agents.schedules import SCHEDULES, schedule
+from agents.schedules import schedule, scheduled
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
 #: First seed of the validation conditions of the evaluation callback (model selection); the
@@ -163,9 +163,8 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
     # A copy: SB3 writes into policy_kwargs (SAC sets use_sde there), and the run's config
     # records what was asked for.
     kwargs = copy.deepcopy({k: v for k, v in config.items() if k not in PROJECT_KEYS})
-    for name, algos in SCHEDULES.items():
-        if name in kwargs and algo in algos:
-            kwargs[name] = schedule(name, kwargs[name])
+    for name in scheduled(algo, kwargs):
+        kwargs[name] = schedule(name, kwargs[name])
     if algo == "td3" and config.get("action_noise_std"):
         n = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(
