@@ -428,7 +428,8 @@ def _supervisor(deployment: dict[str, Any]) -> str:
     if "residual_warmup" in deployment:
         parts.append(f"warm-up {deployment['residual_warmup']:g} s")
     if "residual_monitor_rate" in deployment:
-        parts.append(f"harm monitor γ = {deployment['residual_monitor_rate']:g}/s")
+        split = "split " if deployment.get("residual_monitor_split") else ""
+        parts.append(f"{split}harm monitor γ = {deployment['residual_monitor_rate']:g}/s")
     return ", ".join(parts)
 
 
@@ -443,6 +444,11 @@ def _supervisor_effects(deployment: dict[str, Any]) -> str:
         parts.append(
             "the residual starts switched off and is let in only while its contribution "
             "lowers the measured error"
+            + (
+                ", its pulls and its releases judged apart"
+                if deployment.get("residual_monitor_split")
+                else ""
+            )
         )
     return ", and ".join(parts)
 

@@ -22,7 +22,9 @@ This module chooses it by the benchmark's two criteria on conditions the benchma
   ``VALIDATION_SEED + i``, like the held-out set but from the validation block).
 
 The candidates are, for every warm-up and every monitor rate given (0: none), no floor and
-every floor × window.
+every floor × window. Their monitors judge the residual's pulls and releases apart
+(``residual_monitor_split``; ``--whole-monitor``: one factor for both). Each candidate runs in
+Rust, through the agent's export as a rig would run it (torch where it cannot be exported).
 Where none passes, the one with the fewest worse cells (then the lowest RMSE) is reported; where
 the choice keeps less than half of the agent's validation gain over its base, it is reported as
 such. In either case nothing is written unless ``--force`` is given. ``--write`` records the
@@ -35,6 +37,7 @@ the whole table as ``supervisor.json`` beside it, and re-exports the agent where
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import sys
@@ -67,6 +70,10 @@ WINDOWS = (1.0, 3.0)
 WARMUPS = (0.0,)
 #: The candidate harm-monitor rates γ (1/s; 0: none; ``residual_monitor_rate``, docs/model.md).
 MONITOR_RATES = (0.0, 0.5, 0.75, 1.0, 2.0)
+#: Whether the candidates' monitors judge the residual's pulls and its releases apart
+#: (``residual_monitor_split``, docs/model.md): a residual that helps one way and hurts the other
+#: keeps only the helpful half. ``--whole-monitor`` gives them one factor for both.
+MONITOR_SPLIT = True
 RECORD = "supervisor.json"
 #: ``--write`` refuses (without ``--force``) a choice that keeps less of the agent's validation
 #: gain over its base than this: a supervisor that all but switches the agent off.
@@ -97,15 +104,18 @@ def candidates(
     windows: Sequence[float] = WINDOWS,
     warmups: Sequence[float] = WARMUPS,
     rates: Sequence[float] = MONITOR_RATES,
-) -> list[dict[str, float]]:
-    """For every warm-up and every monitor rate (0: none): no floor, then every floor ×
-    window."""
-    out: list[dict[str, float]] = []
+    split: bool = MONITOR_SPLIT,
+) -> list[dict[str, Any]]:
+    """For every warm-up and every monitor rate (0: none; a monitor split by the sign of the
+    contribution where ``split``): no floor, then every floor × window."""
+    out: list[dict[str, Any]] = []
     for warmup in warmups:
         for rate in rates:
-            extra = {"residual_warmup": float(warmup)} if warmup > 0 else {}
+            extra: dict[str, Any] = {"residual_warmup": float(warmup)} if warmup > 0 else {}
             if rate > 0:
                 extra["residual_monitor_rate"] = float(rate)
+                if split:
+                    extra["residual_monitor_split"] = True
             out.append(dict(extra))
             for e0 in floors:
                 for tau in windows:
@@ -117,7 +127,7 @@ def candidates(
     return out
 
 
-def deployed(model: Model, deployment: dict[str, float]) -> Model:
+def deployed(model: Model, deployment: dict[str, Any]) -> Model:
     """``model`` with ``deployment`` as its deployment keywords."""
     config = dataclasses.replace(model.config, deployment=dict(deployment))
     return dataclasses.replace(model, config=config)
@@ -141,7 +151,7 @@ def base_of(model: Model) -> str:
     return str(model.config.env_kwargs.get("base", default))
 
 
-def label(deployment: dict[str, float]) -> str:
+def label(deployment: dict[str, Any]) -> str:
     """How the tables name a candidate: ``none``, ``e₀ N, τ s``, with its warm-up."""
     parts = []
     if "residual_error_floor" in deployment:
@@ -151,18 +161,55 @@ def label(deployment: dict[str, float]) -> str:
     if "residual_warmup" in deployment:
         parts.append(f"warm-up {deployment['residual_warmup']:g} s")
     if "residual_monitor_rate" in deployment:
-        parts.append(f"monitor {deployment['residual_monitor_rate']:g}/s")
+        split = "split " if deployment.get("residual_monitor_split") else ""
+        parts.append(f"{split}monitor {deployment['residual_monitor_rate']:g}/s")
     return "; ".join(parts) or "none"
+
+
+def rust_policy(model: Model) -> Policy | None:
+    """The model's deterministic actor exported (``agents.export``) and loaded in Rust, as
+    exo-bench's ``rust:`` policies are, or ``None`` where it cannot be exported."""
+    import tempfile
+
+    from agents.export import ExportError, export
+    from exo_bench.policies import exported_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            export(str(model.path), Path(tmp))
+        except ExportError:
+            return None
+        return exported_policy(tmp, "agent")
+
+
+def candidate_policy(model: Model, exported: Policy | None, choice: dict[str, Any]) -> Policy:
+    """The agent deployed with ``choice``: its Rust actor where it has one (``exported``, from
+    :func:`rust_policy`), the whole episode stepped in Rust, else its torch policy."""
+    agent = deployed(model, choice)
+    if exported is None:
+        return Policy.from_model(agent, "agent", label=label(choice))
+    actor = copy.copy(exported.predictor)
+    actor.env_kwargs = dict(agent.env_kwargs)
+    return dataclasses.replace(
+        exported,
+        label=label(choice),
+        env_kwargs=actor.env_kwargs,
+        predictor=actor,
+        info={**exported.info, "path": str(agent.path)},
+        check_env=actor.check_env,
+    )
 
 
 def measure(
     model: Model,
-    choices: Sequence[dict[str, float]],
+    choices: Sequence[dict[str, Any]],
     conditions: Sequence[Condition],
     progress: bool = True,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The base on ``conditions``, then the agent with every candidate: one entry per candidate
-    (its keywords, worse and better cells, validation RMSE)."""
+    (its keywords, worse and better cells, validation RMSE). The agent runs in Rust, as its
+    export deploys it, where it can be exported (PPO, SAC and TD3 ``MlpPolicy``), else
+    through torch."""
     from exo_bench.harness import baseline_policy
 
     base = base_of(model)
@@ -177,9 +224,10 @@ def measure(
         bar = tqdm(choices, desc="supervisor candidates", disable=not progress, file=sys.stderr)
     except ImportError:  # pragma: no cover - tqdm is a dependency
         bar = choices
+    exported = rust_policy(model)
     out = []
     for choice in bar:
-        policy = Policy.from_model(deployed(model, choice), "agent", label=label(choice))
+        policy = candidate_policy(model, exported, choice)
         rows = run_policy(policy, conditions).rows
         res = Results(base_rows + rows, None)
         cells = against_base(res, policy.label, base_policy.label)
@@ -299,6 +347,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--windows", type=float, nargs="+", default=list(WINDOWS), metavar="TAU")
     p.add_argument("--warmups", type=float, nargs="+", default=list(WARMUPS), metavar="T")
     p.add_argument("--rates", type=float, nargs="+", default=list(MONITOR_RATES), metavar="GAMMA")
+    p.add_argument(
+        "--whole-monitor",
+        action="store_true",
+        help="monitors of one factor for the whole residual (default: pulls and releases apart)",
+    )
     p.add_argument("--write", action="store_true", help="deploy the choice with the agent")
     p.add_argument(
         "--force", action="store_true", help="with --write: also when no candidate passes"
@@ -331,7 +384,9 @@ def main(argv: list[str] | None = None) -> None:
     trained = deployed(model, {})
     base, entries = measure(
         trained,
-        candidates(args.floors, args.windows, args.warmups, args.rates),
+        candidates(
+            args.floors, args.windows, args.warmups, args.rates, split=not args.whole_monitor
+        ),
         validation_conditions(),
         progress=not args.no_progress,
     )

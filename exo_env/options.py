@@ -28,6 +28,7 @@ DEPLOYMENT_KEYWORDS = (
     "residual_monitor_window",
     "residual_monitor_cutoff",
     "residual_monitor_delay",
+    "residual_monitor_split",
 )
 
 #: The environment keywords that change what an agent observes or what its action does: an

@@ -246,24 +246,31 @@ def _feedback_episode(gain: float, base: str, **kw) -> tuple[float, list[float],
     return float(np.sqrt(np.mean(np.square(errors)))), commands, shares
 
 
-def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_that_lowers_it():
+@pytest.mark.parametrize("split", [False, True])
+def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_that_lowers_it(
+    split,
+):
     # Against the error (a = −2 e): unsupervised it raises DOB+FFPD's error by a fifth; the
     # monitor keeps the episode the base's within 0.5 %, its first command the base's own.
+    # Split, it judges the pulls and the releases apart, and does the same for a residual that
+    # pulls and releases alike.
+    monitor = {"residual_monitor_rate": 2.0, "residual_monitor_split": split}
     base, base_commands, unsupervised = _feedback_episode(0.0, "dob_ffpd")
     plain, _, _ = _feedback_episode(-2.0, "dob_ffpd")
-    held, held_commands, shares = _feedback_episode(-2.0, "dob_ffpd", residual_monitor_rate=2.0)
+    held, held_commands, shares = _feedback_episode(-2.0, "dob_ffpd", **monitor)
     assert plain > 1.1 * base
     assert held < 1.005 * base
     assert held_commands[0] == base_commands[0]
     # info["residual_share"] is the monitor's factor: zero at the start and small throughout
-    # here (the correlation is noisy where the gait is quiet); the whole residual without a
-    # supervisor.
-    assert shares[0] == 0.0 and np.mean(shares) < 0.1 and max(shares) < 0.3
+    # here (the correlation is noisy where the gait is quiet; split, each factor's correlation
+    # rests on half the contributions, and its largest excursion is 0.31); the whole residual
+    # without a supervisor.
+    assert shares[0] == 0.0 and np.mean(shares) < 0.1 and max(shares) < (0.4 if split else 0.3)
     assert set(unsupervised) == {1.0}
     # Along the error (a = 0.5 e) on PD, which it helps: the monitor lets it in.
     base, _, _ = _feedback_episode(0.0, "pd")
     plain, _, _ = _feedback_episode(0.5, "pd")
-    passed, _, shares = _feedback_episode(0.5, "pd", residual_monitor_rate=2.0)
+    passed, _, shares = _feedback_episode(0.5, "pd", **monitor)
     assert plain < 0.97 * base and passed < 0.97 * base
     assert shares[0] < 0.01 and max(shares) > 0.9
     # The share rises no faster than γ = 2 per second.
@@ -279,6 +286,8 @@ def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_
     ):
         with pytest.raises(ValueError, match=rf"{name}.*{allowed}"):
             BowdenForceResidualEnv(**{name: value})
+    with pytest.raises((TypeError, ValueError), match="residual_monitor_split"):
+        BowdenForceResidualEnv(residual_monitor_split=0.5)
 
 
 def test_options_and_errors():

@@ -94,6 +94,45 @@ def test_a_floor_the_base_never_reaches_gives_the_base_on_every_condition(monkey
     assert plain["validation_rmse"] != base["validation_rmse"]
 
 
+def test_the_candidates_run_in_rust_as_the_export_deploys_them_and_agree_with_torch(monkeypatch):
+    """The ladder steps each candidate in Rust (the agent's export, as a rig runs it); the same
+    measurement through torch gives the same cells and the same validation errors but for the
+    closed loop's amplification of last-bit action differences (docs/deployment.md: a median
+    of 10⁻⁵ relative per episode; here within 10⁻³ over three episodes)."""
+    monkeypatch.setattr(supervise, "MU_THETA", (0.45,))
+    monkeypatch.setattr(supervise, "SPRING_STIFFNESS", (1.7e4,))
+    monkeypatch.setattr(supervise, "REFERENCES", ("knee",))
+    monkeypatch.setattr(supervise, "SEEDS", 3)
+    monkeypatch.setattr(supervise, "EPISODES", 3)
+    model = load_model(SHIPPED / "residual_ppo_adaptive" / "model.zip")
+    exported = supervise.rust_policy(model)
+    choice = {"residual_monitor_rate": 2.0, "residual_monitor_split": True}
+    policy = supervise.candidate_policy(model, exported, choice)
+    assert policy.info["runtime"] == "rust"
+    assert policy.env_kwargs["residual_monitor_split"] is True
+    assert policy.env_kwargs["residual_monitor_rate"] == 2.0
+    conditions = supervise.validation_conditions()
+    _, rust = supervise.measure(model, [{}, choice], conditions, progress=False)
+    monkeypatch.setattr(supervise, "rust_policy", lambda model: None)
+    _, torch = supervise.measure(model, [{}, choice], conditions, progress=False)
+    for r, t in zip(rust, torch, strict=True):
+        assert (r["worse"], r["better"], r["cells"]) == (t["worse"], t["better"], t["cells"])
+        assert r["validation_rmse"] == pytest.approx(t["validation_rmse"], rel=1e-3)
+
+
+def test_the_candidates_monitors_are_split_unless_asked_for_whole_ones():
+    split = supervise.candidates(floors=(1.0,), windows=(1.0,), rates=(0.0, 2.0))
+    whole = supervise.candidates(floors=(1.0,), windows=(1.0,), rates=(0.0, 2.0), split=False)
+    assert [c.get("residual_monitor_split") for c in split] == [None, None, True, True]
+    assert all("residual_monitor_split" not in c for c in whole)
+    assert [supervise.label(c) for c in split] == [
+        "none",
+        "1 N, 1 s",
+        "split monitor 2/s",
+        "1 N, 1 s; split monitor 2/s",
+    ]
+
+
 def test_deployment_keywords_travel_with_the_agent(tmp_path):
     folder = shipped_copy(tmp_path)
     config = TrainConfig.load(folder / "config.yml")
@@ -167,12 +206,12 @@ def test_write_records_the_choice_and_reexports(tmp_path, monkeypatch, capsys):
     assert labels == [
         "none",
         "100 N, 1 s",
-        "monitor 2/s",
-        "100 N, 1 s; monitor 2/s",
+        "split monitor 2/s",
+        "100 N, 1 s; split monitor 2/s",
         "warm-up 0.5 s",
         "100 N, 1 s; warm-up 0.5 s",
-        "warm-up 0.5 s; monitor 2/s",
-        "100 N, 1 s; warm-up 0.5 s; monitor 2/s",
+        "warm-up 0.5 s; split monitor 2/s",
+        "100 N, 1 s; warm-up 0.5 s; split monitor 2/s",
     ]
     assert TrainConfig.load(folder / "config.yml").deployment == chosen
     manifest = json.loads((folder / "export" / "manifest.json").read_text())

@@ -199,6 +199,47 @@ fn the_harm_monitor_runs_in_the_controller_as_in_the_environment() {
     }
 }
 
+/// An actor that acts along the measured tracking error, `a = clip(g e / 100 N)`: a residual
+/// whose contribution takes both signs.
+fn feedback_actor(config: &ValidConfig, g: f32) -> Mlp {
+    let names = config.layout().names();
+    let index = names.iter().position(|n| n == "tracking_error").unwrap();
+    let mut w = vec![0.0f32; names.len()];
+    w[index] = g;
+    let layer = Layer::new(w, names.len(), vec![0.0], Activation::Identity).unwrap();
+    Mlp::new(vec![layer], None, Squash::Clip).unwrap()
+}
+
+#[test]
+fn the_split_harm_monitor_runs_in_the_controller_as_in_the_environment() {
+    // Pulls and releases judged apart, for a residual that does both: the controller replays
+    // the environment to the bit, and the episode is neither the base's nor the one factor's.
+    let options = [("residual_monitor_rate", Value::Float(5.0))];
+    let whole = residual_config_with(&options);
+    let config = residual_config_with(&[
+        options[0].clone(),
+        ("residual_monitor_split", Value::Bool(true)),
+    ]);
+    for (seed, g) in [(3, 2.0), (7, -2.0)] {
+        let mut mlp = feedback_actor(&config, g);
+        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
+        let env = ForceEnv::new(config.clone()).unwrap();
+        let steps = replay(env, controller, seed, |obs| {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            f64::from(a[0])
+        });
+        assert_eq!(steps, 3000);
+        let mut commands =
+            |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
+        let split = commands(&config, 1.0);
+        let base = commands(&config, 0.0);
+        assert_eq!(split[0], base[0]);
+        assert_ne!(split, base);
+        assert_ne!(split, commands(&whole, 1.0));
+    }
+}
+
 #[test]
 fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
     let plain = config(

@@ -156,24 +156,26 @@ proptest! {
 
 /// The harm monitor on a linear loop: the reading follows the command's contribution through
 /// a 10 ms delay and a 3 Hz low-pass (not the monitor's own sensitivity model), and the
-/// residual contributes `g` times the base's error. Returns the monitor's final factor θ and
-/// the loop's RMS error over the last 4 s, against the base's alone.
-fn monitored_loop(g: f64, rate: f64) -> (f64, f64, f64) {
-    let r = unclipped_residual(&[("residual_monitor_rate", rate)]);
+/// residual contributes `residual(t, e_base)` for the base's error `e_base` at time `t`.
+/// Returns the monitor's final factors for a pull and a release (θ₊, θ₋; the same unless
+/// split) and the loop's RMS error over the last 4 s, against the base's alone.
+fn monitored_loop_with(
+    r: &exo_core::env::Residual,
+    base_error: impl Fn(f64) -> f64,
+    residual: impl Fn(f64, f64) -> f64,
+) -> (f64, f64, f64, f64) {
     let dt = 1.0e-3;
-    let mut s = exo_core::env::Supervisor::new(Some(&r), dt);
+    let mut s = exo_core::env::Supervisor::new(Some(r), dt);
     let mut line = std::collections::VecDeque::from(vec![0.0; 10]);
     let (mut lifted, mut sum, mut sum_base) = (0.0, 0.0, 0.0);
     let mut error = 0.0;
     for k in 0..8000 {
         let t = k as f64 * dt;
-        // The base's error: a gait-like periodic error.
-        let base =
-            5.0 * (std::f64::consts::TAU * t).sin() + 2.0 * (3.0 * std::f64::consts::TAU * t).cos();
-        s.update(&r, error, dt);
-        let c = g * base / 10.0;
-        line.push_back(s.share(&r) * c);
-        s.record(&r, c, dt);
+        let base = base_error(t);
+        s.update(r, error, dt);
+        let c = residual(t, base);
+        line.push_back(s.share_for(r, c) * c);
+        s.record(r, c, dt);
         lifted += (std::f64::consts::TAU * 3.0 * dt) * (line.pop_front().unwrap() * 10.0 - lifted);
         error = base - lifted;
         if k >= 4000 {
@@ -182,10 +184,22 @@ fn monitored_loop(g: f64, rate: f64) -> (f64, f64, f64) {
         }
     }
     (
-        s.monitor_factor(&r),
+        s.monitor_factor_for(r, 1.0),
+        s.monitor_factor_for(r, -1.0),
         (sum / 4000.0).sqrt(),
         (sum_base / 4000.0).sqrt(),
     )
+}
+
+/// [`monitored_loop_with`] for a gait-like periodic base error and a residual that contributes
+/// `g` times it, at monitor rate `rate`: θ, the RMS error and the base's.
+fn monitored_loop(g: f64, rate: f64) -> (f64, f64, f64) {
+    let r = unclipped_residual(&[("residual_monitor_rate", rate)]);
+    let gait = |t: f64| {
+        5.0 * (std::f64::consts::TAU * t).sin() + 2.0 * (3.0 * std::f64::consts::TAU * t).cos()
+    };
+    let (theta, _, rms, base) = monitored_loop_with(&r, gait, |_, e| g * e / 10.0);
+    (theta, rms, base)
 }
 
 #[test]
@@ -201,6 +215,44 @@ fn the_monitor_opens_for_a_residual_that_lowers_the_error_and_not_for_one_that_r
     assert!(rms < 1.01 * base, "{rms} against {base}");
 }
 
+#[test]
+fn the_split_monitor_keeps_a_residuals_helpful_pulls_and_drops_its_harmful_releases() {
+    use exo_core::options::Value;
+    let config = |split: bool| {
+        exo_core::env::Residual::from_options(&[
+            ("residual_scale".to_string(), Value::Float(1.0)),
+            ("clip_command".to_string(), Value::Bool(false)),
+            ("residual_monitor_rate".to_string(), Value::Float(2.0)),
+            ("residual_monitor_split".to_string(), Value::Bool(split)),
+        ])
+        .unwrap()
+    };
+    // The base lags a rising reference (a positive error on average). In the first half of
+    // every second the residual pulls along the error (it helps); in the second half it
+    // releases against it (it hurts).
+    let lagging = |t: f64| 3.0 + 5.0 * (std::f64::consts::TAU * t).sin();
+    let residual = |t: f64, e: f64| {
+        if t.fract() < 0.5 {
+            0.5 * e.max(0.0) / 10.0
+        } else {
+            -0.6 * e.max(0.0) / 10.0
+        }
+    };
+    let (pull, release, split, base) = monitored_loop_with(&config(true), lagging, residual);
+    assert!(pull > 0.99, "θ₊ = {pull}");
+    assert!(release < 0.02, "θ₋ = {release}");
+    let (whole, same, unsplit, _) = monitored_loop_with(&config(false), lagging, residual);
+    // One factor for both follows their mixture, which helps on the whole: it lets the
+    // releases in with the pulls.
+    assert_eq!(whole, same);
+    assert!(whole > 0.9, "θ = {whole}");
+    assert!(split < 0.9 * base, "{split} against the base's {base}");
+    assert!(
+        split < unsplit,
+        "split {split} against one factor's {unsplit} (θ = {whole})"
+    );
+}
+
 proptest! {
     /// The harm monitor: the base alone at the start, a factor in [0, 1] that rises no faster
     /// than `γ` per second, a share never above the floor's alone; a reset starts it again,
@@ -211,16 +263,18 @@ proptest! {
         window in 1.0e-3f64..=2.0,
         floor in prop_oneof![Just(0.0f64), 0.1f64..=5.0],
         delay in 0.0f64..=0.05,
+        split in any::<bool>(),
         steps in proptest::collection::vec((-60.0f64..=60.0, -1.0f64..=1.0), 1..600),
     ) {
         let dt = 1.0e-3;
-        let r = unclipped_residual(&[
+        let mut r = unclipped_residual(&[
             ("residual_monitor_rate", rate),
             ("residual_monitor_window", window),
             ("residual_monitor_delay", delay),
             ("residual_error_floor", floor),
             ("residual_error_window", 0.2),
         ]);
+        r.monitor_split = split;
         let no_monitor = with_floor(floor, 0.2);
         let mut s = exo_core::env::Supervisor::new(Some(&r), dt);
         let fresh = s.clone();
@@ -229,11 +283,16 @@ proptest! {
         for (k, (e, c)) in steps.iter().enumerate() {
             s.update(&r, *e, dt);
             t.update(&no_monitor, *e, dt);
-            let theta = s.monitor_factor(&r);
-            prop_assert!((0.0..=1.0).contains(&theta));
-            prop_assert!(theta <= rate * (k + 1) as f64 * dt * (1.0 + 1e-12));
-            prop_assert!(s.share(&r) <= t.share(&no_monitor));
-            prop_assert_eq!(s.share(&r), t.share(&no_monitor) * theta);
+            for sign in [1.0, -1.0] {
+                let theta = s.monitor_factor_for(&r, sign);
+                prop_assert!((0.0..=1.0).contains(&theta));
+                prop_assert!(theta <= rate * (k + 1) as f64 * dt * (1.0 + 1e-12));
+                prop_assert!(s.share_for(&r, sign) <= t.share(&no_monitor));
+                prop_assert_eq!(s.share_for(&r, sign), t.share(&no_monitor) * theta);
+            }
+            if !split {
+                prop_assert_eq!(s.monitor_factor_for(&r, 1.0), s.monitor_factor_for(&r, -1.0));
+            }
             s.record(&r, *c, dt);
         }
         s.reset();

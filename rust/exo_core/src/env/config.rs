@@ -126,6 +126,13 @@ crate::options_table! {
         /// delay `2ζ/ω_n` of 8.4 ms, the sensor's 1 ms delay and its 300 Hz low-pass), rounded
         /// to whole control periods.
         monitor_delay as "residual_monitor_delay": f64 = 0.015, Bounds::range(0.0, 0.25), "s";
+        /// Whether the harm monitor judges the residual's pulls and its releases apart: two
+        /// factors, `θ₊` for a contribution that raises the command and `θ₋` for one that
+        /// lowers it, each following the MIT rule on its own part of the contribution (its
+        /// own sensitivity and correlation `ρ±`), so that a residual that helps when it pulls
+        /// and hurts when it releases (or the reverse) keeps the one and loses the other,
+        /// instead of both following their mixture. Off: one factor for the whole.
+        monitor_split as "residual_monitor_split": bool = false, Bounds::NONE, "";
     }
 }
 

@@ -286,9 +286,9 @@ impl RealtimeController {
         let fraction = match (&self.config.residual, &self.policy) {
             (Some(r), Policy::Learned { base: Some(_), .. }) => {
                 let force = self.last.force;
-                let fraction =
-                    r.command_fraction(self.base_next, a, force, self.supervisor.share(r));
                 let c = r.contribution(a, force);
+                let fraction =
+                    r.command_fraction(self.base_next, a, force, self.supervisor.share_for(r, c));
                 self.supervisor.record(r, c, self.config.control_dt);
                 fraction
             }

@@ -69,7 +69,11 @@ pub struct Supervisor {
     mean_square: f64,
     periods: u64,
     period: f64,
+    /// The harm monitor of the whole contribution, or of its positive part (the pulls) where
+    /// the monitor is split.
     monitor: Monitor,
+    /// The split monitor's of the contribution's negative part (the releases).
+    release: Monitor,
 }
 
 /// The harm monitor's state: the residual's recent contributions (the sensitivity model's
@@ -87,6 +91,35 @@ struct Monitor {
 }
 
 impl Monitor {
+    /// Takes in the control period's measured error: the running moments, then θ.
+    #[inline]
+    fn update(&mut self, residual: &super::config::Residual, error: f64, dt: f64) {
+        let k = (dt / residual.monitor_window).min(1.0);
+        self.cross += k * (error * self.sensitivity - self.cross);
+        self.error_square += k * (error * error - self.error_square);
+        self.sensitivity_square +=
+            k * (self.sensitivity * self.sensitivity - self.sensitivity_square);
+        // A contribution that raises the reading lowers `error`: the squared error falls
+        // with θ where the two are positively correlated.
+        self.theta = (self.theta + residual.monitor_rate * self.correlation() * dt).clamp(0.0, 1.0);
+    }
+
+    /// Takes in the contribution (of its part) for the sensitivity: the one of the delay ago
+    /// through the low-pass.
+    #[inline]
+    fn record(&mut self, residual: &super::config::Residual, contribution: f64, dt: f64) {
+        let delayed = match self.delayed.get_mut(self.next) {
+            Some(slot) => {
+                let out = std::mem::replace(slot, contribution);
+                self.next = (self.next + 1) % self.delayed.len();
+                out
+            }
+            None => contribution,
+        };
+        let k = (std::f64::consts::TAU * residual.monitor_cutoff * dt).min(1.0);
+        self.sensitivity += k * (delayed - self.sensitivity);
+    }
+
     /// The running correlation ρ of the error with the sensitivity (0 before either moves).
     fn correlation(&self) -> f64 {
         let scale = self.error_square * self.sensitivity_square;
@@ -105,6 +138,9 @@ impl Supervisor {
         let mut s = Self::default();
         if let Some(r) = residual.filter(|r| r.monitor_rate > 0.0) {
             s.monitor.delayed = vec![0.0; (r.monitor_delay / dt).round() as usize];
+            if r.monitor_split {
+                s.release.delayed = s.monitor.delayed.clone();
+            }
         }
         s
     }
@@ -113,9 +149,12 @@ impl Supervisor {
     #[inline]
     pub fn reset(&mut self) {
         let mut delayed = std::mem::take(&mut self.monitor.delayed);
+        let mut release = std::mem::take(&mut self.release.delayed);
         delayed.fill(0.0);
+        release.fill(0.0);
         *self = Self::default();
         self.monitor.delayed = delayed;
+        self.release.delayed = release;
     }
 
     /// Takes in the measured tracking error `error` (N, reference minus reading) of a control
@@ -129,14 +168,10 @@ impl Supervisor {
             self.mean_square += k * (error * error - self.mean_square);
         }
         if residual.monitor_rate > 0.0 {
-            let m = &mut self.monitor;
-            let k = (dt / residual.monitor_window).min(1.0);
-            m.cross += k * (error * m.sensitivity - m.cross);
-            m.error_square += k * (error * error - m.error_square);
-            m.sensitivity_square += k * (m.sensitivity * m.sensitivity - m.sensitivity_square);
-            // A contribution that raises the reading lowers `error`: the squared error falls
-            // with θ where the two are positively correlated.
-            m.theta = (m.theta + residual.monitor_rate * m.correlation() * dt).clamp(0.0, 1.0);
+            self.monitor.update(residual, error, dt);
+            if residual.monitor_split {
+                self.release.update(residual, error, dt);
+            }
         }
     }
 
@@ -147,17 +182,12 @@ impl Supervisor {
     #[inline]
     pub fn record(&mut self, residual: &super::config::Residual, contribution: f64, dt: f64) {
         if residual.monitor_rate > 0.0 {
-            let m = &mut self.monitor;
-            let delayed = match m.delayed.get_mut(m.next) {
-                Some(slot) => {
-                    let out = std::mem::replace(slot, contribution);
-                    m.next = (m.next + 1) % m.delayed.len();
-                    out
-                }
-                None => contribution,
-            };
-            let k = (std::f64::consts::TAU * residual.monitor_cutoff * dt).min(1.0);
-            m.sensitivity += k * (delayed - m.sensitivity);
+            if residual.monitor_split {
+                self.monitor.record(residual, contribution.max(0.0), dt);
+                self.release.record(residual, contribution.min(0.0), dt);
+            } else {
+                self.monitor.record(residual, contribution, dt);
+            }
         }
     }
 
@@ -167,13 +197,23 @@ impl Supervisor {
         self.mean_square.sqrt()
     }
 
-    /// The harm monitor's factor θ ∈ [0, 1] (zero at the episode's start; 1 without a monitor).
+    /// The harm monitor's factor θ ∈ [0, 1] for a non-negative contribution (θ₊ where the
+    /// monitor is split; zero at the episode's start; 1 without a monitor).
     #[inline]
     pub fn monitor_factor(&self, residual: &super::config::Residual) -> f64 {
-        if residual.monitor_rate > 0.0 {
-            self.monitor.theta
-        } else {
+        self.monitor_factor_for(residual, 0.0)
+    }
+
+    /// The harm monitor's factor for a contribution `contribution`: θ₋ for a negative one
+    /// where the monitor is split, θ (θ₊) otherwise; 1 without a monitor.
+    #[inline]
+    pub fn monitor_factor_for(&self, residual: &super::config::Residual, contribution: f64) -> f64 {
+        if residual.monitor_rate <= 0.0 {
             1.0
+        } else if residual.monitor_split && contribution < 0.0 {
+            self.release.theta
+        } else {
+            self.monitor.theta
         }
     }
 
@@ -183,18 +223,26 @@ impl Supervisor {
         self.periods as f64 * self.period
     }
 
-    /// The residual's share of its action: `clamp(ē/e₀ − 1, 0, 1)` (1 without a floor), times
-    /// `min(1, t/T_w)` during the warm-up (`t` the time since the episode's start), times the
-    /// harm monitor's θ.
+    /// The residual's share of a non-negative contribution ([`Self::share_for`]).
     #[inline]
     pub fn share(&self, residual: &super::config::Residual) -> f64 {
+        self.share_for(residual, 0.0)
+    }
+
+    /// The residual's share of its action, for a contribution `contribution` at full share
+    /// ([`super::config::Residual::contribution`]): `clamp(ē/e₀ − 1, 0, 1)` (1 without a
+    /// floor), times `min(1, t/T_w)` during the warm-up (`t` the time since the episode's
+    /// start), times the harm monitor's factor for the contribution's sign
+    /// ([`Self::monitor_factor_for`]).
+    #[inline]
+    pub fn share_for(&self, residual: &super::config::Residual, contribution: f64) -> f64 {
         let floor = residual.error_floor;
         let share = if floor > 0.0 {
             (self.rms() / floor - 1.0).clamp(0.0, 1.0)
         } else {
             1.0
         };
-        let share = share * self.monitor_factor(residual);
+        let share = share * self.monitor_factor_for(residual, contribution);
         if residual.warmup > 0.0 {
             share * (self.elapsed() / residual.warmup).min(1.0)
         } else {
@@ -259,7 +307,7 @@ impl ForceEnv {
     /// payout limit.
     #[inline]
     pub(super) fn command_fraction(&self, a: f64) -> f64 {
-        self.command_fraction_at(a, self.residual_share())
+        self.command_fraction_at(a, self.residual_share_for(a))
     }
 
     /// [`Self::command_fraction`] at the supervisor's share `share`.
@@ -277,7 +325,7 @@ impl ForceEnv {
     /// at full share into the supervisor's harm monitor.
     #[inline]
     pub(super) fn period_command_fraction(&mut self, a: f64) -> f64 {
-        let share = self.residual_share();
+        let share = self.residual_share_for(a);
         let fraction = self.command_fraction_at(a, share);
         self.info.residual_share = share;
         if let Some(r) = self.config.residual.as_ref() {
@@ -296,8 +344,18 @@ impl ForceEnv {
         }
     }
 
-    /// The supervisor's share of the residual now (1 without a supervisor; 0 in the plain
-    /// environment).
+    /// The supervisor's share now of the residual action `a` (1 without a supervisor; 0 in the
+    /// plain environment).
+    #[inline]
+    pub(super) fn residual_share_for(&self, a: f64) -> f64 {
+        self.config.residual.as_ref().map_or(0.0, |r| {
+            let c = r.contribution(a, self.info.force_measured);
+            self.supervisor.share_for(r, c)
+        })
+    }
+
+    /// The supervisor's share of a non-negative contribution now (1 without a supervisor; 0 in
+    /// the plain environment): the share reported at a reset.
     #[inline]
     pub(super) fn residual_share(&self) -> f64 {
         self.config
