@@ -47,4 +47,3 @@ timesteps: 3002368
 deployment:
   residual_error_floor: 3.0
   residual_error_window: 3.0
-  residual_monitor_rate: 2.0
