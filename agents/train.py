@@ -151,6 +151,7 @@ def with_warmup(cls):
 
 
 def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: str | None):
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.noise import NormalActionNoise
 
     cls = algorithm_class(algo)
@@ -179,6 +180,10 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
         verbose=0,
         **kwargs,
     )
+    if tensorboard is None:
+        # Without a log folder SB3 would make an empty one in the temporary directory at every
+        # learn(); a logger with no outputs records nothing and makes none.
+        model.set_logger(Logger(folder=None, output_formats=[]))
     if config.get("zero_init_actor"):
         zero_init_actor(model)
     return model
