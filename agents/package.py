@@ -291,7 +291,7 @@ def model_selection(summary: dict[str, Any], config: TrainConfig) -> str:
     """The card's line on how the shipped model was chosen."""
     if summary.get("shipped_by") == "deployed validation RMSE":
         scores = ", ".join(
-            f"seed {s['seed']}: {s['deployed_validation_rmse']:.2f} N" for s in summary["seeds"]
+            f"seed {s['seed']}: {s['deployed_validation_rmse']:.3f} N" for s in summary["seeds"]
         )
         return (
             "- **Model selection**: each seed deployed with its own supervisor "
