@@ -72,7 +72,7 @@ pub struct Supervisor {
     /// The harm monitor of the whole contribution, or of its positive part (the pulls) where
     /// the monitor is split.
     monitor: Monitor,
-    /// The split monitor's of the contribution's negative part (the releases).
+    /// The split monitor's second factor: the contribution's negative part (the releases).
     release: Monitor,
 }
 
@@ -325,11 +325,15 @@ impl ForceEnv {
     /// at full share into the supervisor's harm monitor.
     #[inline]
     pub(super) fn period_command_fraction(&mut self, a: f64) -> f64 {
-        let share = self.residual_share_for(a);
+        let contribution = self
+            .config
+            .residual
+            .as_ref()
+            .map(|r| (r.contribution(a, self.info.force_measured), r));
+        let share = contribution.map_or(0.0, |(c, r)| self.supervisor.share_for(r, c));
         let fraction = self.command_fraction_at(a, share);
         self.info.residual_share = share;
-        if let Some(r) = self.config.residual.as_ref() {
-            let c = r.contribution(a, self.info.force_measured);
+        if let Some((c, r)) = contribution {
             self.supervisor.record(r, c, self.config.control_dt);
         }
         fraction
