@@ -134,6 +134,11 @@ plant_params! {
     /// tendon-sheath literature, the paper's refs [17], [18], reports friction loss rising with
     /// speed, without a value for this rig; 0–2 s/m is a range to randomise over).
     friction_speed_coeff: 0.0, [0.0, 10.0], false, "s/m";
+    /// Load rejection of the servo's velocity loop, λ: its feedback gains relative to the I-P
+    /// realisation of Eq. (27), with a model-following feedforward that keeps the no-load
+    /// response Eq. (27) (model.md 2). 1 is the I-P loop (assumption: the paper identifies the
+    /// loop at no load only, which cannot see λ).
+    loop_rejection: 1.0, [0.05, 50.0], false, "-";
 }
 
 /// Number of parameters.

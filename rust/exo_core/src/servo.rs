@@ -6,6 +6,13 @@
 //! K_i = ω_n² J_e,  K_p = 2ζω_n J_e − b_e,   u_m = n κ sat_ωmax(u)
 //! ```
 //!
+//! With a load rejection λ ≠ 1 (`loop_rejection`) the feedback gains are λ K_i and λ K_p, and a
+//! model-following feedforward (1 − λ)(J_e ω̇_r + b_e ω_r) supplies the rest of the torque, where
+//! ω_r is the no-load loop's own response to the command (the same update with λ = 1). The
+//! command response stays Eq. (27) exactly (in discrete time too); the load path becomes
+//! −s / (J_e s² + (b_e + λK_p) s + λK_i): λ < 1 is a servo that gives way under load more than
+//! the I-P loop, λ > 1 one that holds its speed better.
+//!
 //! `u` is the output-shaft speed command and κ the loop's DC gain, so at no load the output speed
 //! follows `κ ω_n² / (s² + 2ζω_n s + ω_n²)`, which is the paper's Eq. (27) in the output frame
 //! with the default parameters. The load enters as a torque where it does on the real motor.
@@ -28,21 +35,32 @@ pub struct ServoGains {
     pub speed_max: f64,
     pub gear_ratio: f64,
     pub loop_gain: f64,
+    /// K_i and K_p of the no-load loop the feedforward follows (λ = 1).
+    pub ref_ki: f64,
+    pub ref_kp: f64,
+    /// 1 − λ, the feedforward's share.
+    pub feedforward: f64,
 }
 
 impl ServoGains {
     /// Gains that realise the parameters' loop.
     pub fn new(p: &PlantParams) -> Self {
         let wn = p.loop_omega_n;
+        let ki = wn * wn * p.inertia;
+        let kp = 2.0 * p.loop_zeta * wn * p.inertia - p.damping;
+        let rejection = p.loop_rejection;
         Self {
             inertia: p.inertia,
             damping: p.damping,
-            ki: wn * wn * p.inertia,
-            kp: 2.0 * p.loop_zeta * wn * p.inertia - p.damping,
+            ki: rejection * ki,
+            kp: rejection * kp,
             torque_max: p.torque_max / p.gear_ratio,
             speed_max: p.speed_max,
             gear_ratio: p.gear_ratio,
             loop_gain: p.loop_gain,
+            ref_ki: ki,
+            ref_kp: kp,
+            feedforward: 1.0 - rejection,
         }
     }
 }
@@ -68,6 +86,12 @@ pub struct ServoStep {
     pub free_denominator: f64,
     /// J_e / dt + b_e: the saturated update's denominator without the coupling.
     pub saturated_denominator: f64,
+    /// The no-load loop's K_i and its update's denominator J_e / dt + K_i dt + K_p + b_e.
+    pub ref_ki: f64,
+    pub ref_denominator: f64,
+    /// 1 − λ and b_e, for the feedforward.
+    pub feedforward: f64,
+    pub damping: f64,
 }
 
 impl ServoStep {
@@ -86,6 +110,10 @@ impl ServoStep {
             inertia_dt,
             free_denominator: inertia_dt + g.ki * dt + g.kp + g.damping,
             saturated_denominator: inertia_dt + g.damping,
+            ref_ki: g.ref_ki,
+            ref_denominator: inertia_dt + g.ref_ki * dt + g.ref_kp + g.damping,
+            feedforward: g.feedforward,
+            damping: g.damping,
         }
     }
 }
@@ -101,6 +129,9 @@ pub struct Servo {
     pub angle: f64,
     /// Motor torque τ_m of the last step (N·m, motor frame).
     pub torque: f64,
+    /// Speed ω_r and integrator of the no-load loop the feedforward follows (motor frame).
+    pub ref_speed: f64,
+    pub ref_integrator: f64,
 }
 
 impl Servo {
@@ -108,11 +139,14 @@ impl Servo {
     pub fn steady(g: &ServoGains, u: f64) -> Self {
         let motor_speed = g.gear_ratio * g.loop_gain * u.clamp(-g.speed_max, g.speed_max);
         let torque = g.damping * motor_speed;
+        let integrator = (g.ref_kp * motor_speed + torque) / g.ref_ki;
         Self {
             speed: motor_speed,
-            integrator: (g.kp * motor_speed + torque) / g.ki,
+            integrator,
             angle: 0.0,
             torque,
+            ref_speed: motor_speed,
+            ref_integrator: integrator,
         }
     }
 
@@ -139,11 +173,18 @@ impl Servo {
         let load = c.lever * tension;
         let coupling = c.lever_sq * stiffness * dt;
         let free = c.inertia_dt * self.speed - load;
-        // Unsaturated: τ = K_i ξ' − K_p ω' with ξ' = ξ + dt (u_m − ω').
+        // The no-load loop's step and the feedforward torque that follows it (0 at λ = 1).
+        let ref_speed = (c.inertia_dt * self.ref_speed
+            + c.ref_ki * (self.ref_integrator + dt * um))
+            / c.ref_denominator;
+        let ref_integrator = self.ref_integrator + dt * (um - ref_speed);
+        let feedforward =
+            c.feedforward * (c.inertia_dt * (ref_speed - self.ref_speed) + c.damping * ref_speed);
+        // Unsaturated: τ = K_i ξ' − K_p ω' (+ the feedforward) with ξ' = ξ + dt (u_m − ω').
         let inverse = 1.0 / (c.free_denominator + coupling);
-        let speed = (free + c.ki * (self.integrator + dt * um)) * inverse;
+        let speed = (free + c.ki * (self.integrator + dt * um) + feedforward) * inverse;
         let integrator = self.integrator + dt * (um - speed);
-        let torque = c.ki * integrator - c.kp * speed;
+        let torque = c.ki * integrator - c.kp * speed + feedforward;
         // Saturated: the torque at its limit, the integrator held.
         let held = c.torque_max.copysign(torque);
         let held_speed = (free + held) / (c.saturated_denominator + coupling);
@@ -160,6 +201,8 @@ impl Servo {
             },
             angle: self.angle + dt * speed,
             torque: if saturated { held } else { torque },
+            ref_speed,
+            ref_integrator,
         }
     }
 }

@@ -306,6 +306,17 @@ fn fast_forwarded_pretension_matches_the_simulated_one_with_speed_dependent_fric
     }
 }
 
+#[test]
+fn fast_forwarded_pretension_matches_the_simulated_one_at_any_load_rejection() {
+    // The preload puts the load torque on the feedback's integrator, λ K_i of it.
+    for rejection in [0.1, 0.5, 5.0, 50.0] {
+        assert_fast_forward_matches(PlantParams {
+            loop_rejection: rejection,
+            ..PlantParams::default()
+        });
+    }
+}
+
 /// The fast-forwarded pre-tension of `params` (noise-free) starts where the simulated one ends,
 /// and the two trajectories after it agree.
 fn assert_fast_forward_matches(params: PlantParams) {

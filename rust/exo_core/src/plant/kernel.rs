@@ -122,7 +122,14 @@ macro_rules! lanes_of {
     };
 }
 
-lanes_of!(ServoLanes of Servo { speed: f64, integrator: f64, angle: f64, torque: f64 });
+lanes_of!(ServoLanes of Servo {
+    speed: f64,
+    integrator: f64,
+    angle: f64,
+    torque: f64,
+    ref_speed: f64,
+    ref_integrator: f64,
+});
 lanes_of!(ServoStepLanes of ServoStep {
     command_gain: f64,
     speed_max: f64,
@@ -135,6 +142,10 @@ lanes_of!(ServoStepLanes of ServoStep {
     inertia_dt: f64,
     free_denominator: f64,
     saturated_denominator: f64,
+    ref_ki: f64,
+    ref_denominator: f64,
+    feedforward: f64,
+    damping: f64,
 });
 lanes_of!(LawLanes of Law { k1: f64, k2: f64, sigma0: f64, inv_sigma0: f64, c_plus: f64, c_minus: f64 });
 lanes_of!(NodeLanes of Node {

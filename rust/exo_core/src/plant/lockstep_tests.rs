@@ -316,13 +316,15 @@ fn case_strategy() -> impl Strategy<Value = Case> {
 }
 
 /// Every number of a plant's state by name, as bits.
-fn state(p: &Plant) -> [(&'static str, u64); 21] {
+fn state(p: &Plant) -> [(&'static str, u64); 23] {
     let (s, c) = (&p.servo, &p.cable);
     [
         ("servo.speed", s.speed),
         ("servo.integrator", s.integrator),
         ("servo.angle", s.angle),
         ("servo.torque", s.torque),
+        ("servo.ref_speed", s.ref_speed),
+        ("servo.ref_integrator", s.ref_integrator),
         ("cable.x", c.x),
         ("cable.w", c.w),
         ("cable.tension_motor", c.tension_motor),
