@@ -95,20 +95,21 @@ def q_time_constant() -> float:
     return _bisect(excess, 1e-3, 5e-2, geometric=True)
 
 
-def pid_pid_lag(scale: float) -> float:
-    """Broad-peak lag (s) of PID/PID with the tuned preset's outer gains times ``scale``."""
+def pid_pid_lag(scale: float, rig: dict | None = None) -> float:
+    """Broad-peak lag (s) of PID/PID with the tuned preset's outer gains times ``scale`` (on the
+    nominal rig with ``rig``'s overrides)."""
     from baselines.reproduce import knee_metrics, knee_trace
 
     tuned = preset_settings("pid_pid")
-    trace = knee_trace("pid_pid", kp=tuned["kp"] * scale, kd=tuned["kd"] * scale)
+    trace = knee_trace("pid_pid", kp=tuned["kp"] * scale, kd=tuned["kd"] * scale, rig=rig)
     return knee_metrics(trace)["lag"]
 
 
-def pid_pid_scale() -> float:
+def pid_pid_scale(rig: dict | None = None, rel: float = 2e-3) -> float:
     """The outer-gain scale at which PID/PID lags by ``PID_PID_LAG`` (the lag is whole
     milliseconds, so the scale is where it first reaches the target from below)."""
     return _bisect(
-        lambda s: PID_PID_LAG - pid_pid_lag(s) - 5e-4, 1e-3, 1.0, rel=2e-3, geometric=True
+        lambda s: PID_PID_LAG - pid_pid_lag(s, rig) - 5e-4, 1e-3, 1.0, rel=rel, geometric=True
     )
 
 

@@ -86,9 +86,10 @@ pub struct ServoStep {
     pub free_denominator: f64,
     /// J_e / dt + b_e: the saturated update's denominator without the coupling.
     pub saturated_denominator: f64,
-    /// The no-load loop's K_i and its update's denominator J_e / dt + K_i dt + K_p + b_e.
+    /// The no-load loop's K_i and the inverse of its update's denominator
+    /// J_e / dt + K_i dt + K_p + b_e.
     pub ref_ki: f64,
-    pub ref_denominator: f64,
+    pub ref_inverse: f64,
     /// 1 − λ and b_e, for the feedforward.
     pub feedforward: f64,
     pub damping: f64,
@@ -111,7 +112,7 @@ impl ServoStep {
             free_denominator: inertia_dt + g.ki * dt + g.kp + g.damping,
             saturated_denominator: inertia_dt + g.damping,
             ref_ki: g.ref_ki,
-            ref_denominator: inertia_dt + g.ref_ki * dt + g.ref_kp + g.damping,
+            ref_inverse: 1.0 / (inertia_dt + g.ref_ki * dt + g.ref_kp + g.damping),
             feedforward: g.feedforward,
             damping: g.damping,
         }
@@ -176,7 +177,7 @@ impl Servo {
         // The no-load loop's step and the feedforward torque that follows it (0 at λ = 1).
         let ref_speed = (c.inertia_dt * self.ref_speed
             + c.ref_ki * (self.ref_integrator + dt * um))
-            / c.ref_denominator;
+            * c.ref_inverse;
         let ref_integrator = self.ref_integrator + dt * (um - ref_speed);
         let feedforward =
             c.feedforward * (c.inertia_dt * (ref_speed - self.ref_speed) + c.damping * ref_speed);

@@ -143,7 +143,7 @@ lanes_of!(ServoStepLanes of ServoStep {
     free_denominator: f64,
     saturated_denominator: f64,
     ref_ki: f64,
-    ref_denominator: f64,
+    ref_inverse: f64,
     feedforward: f64,
     damping: f64,
 });
