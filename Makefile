@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 RUST_SOURCES := Cargo.toml $(wildcard rust/*/Cargo.toml) $(shell find rust -name '*.rs' 2>/dev/null)
 
-.PHONY: all build test test-rust test-python lint miri bench bench-docs friction stress bench-rust bench-throughput reproduce tune clean
+.PHONY: all build test test-rust test-python lint miri bench bench-docs friction stress bench-rust bench-throughput reproduce rig-search tune clean
 
 all: build
 
@@ -74,6 +74,10 @@ reproduce: build
 	$(PY) -m baselines.paper --out docs/paper_presets.md
 	$(PY) -m baselines.reproduce --out docs
 	$(PY) -m baselines.reproduce --rig paper --out docs/paper_rig
+
+# How much of the paper any rig of the model can reproduce: docs/rig_search.md (about 4 min).
+rig-search: build
+	$(PY) -m baselines.rig_search --out docs/rig_search.md
 
 # Tune the classical presets once on the nominal rig (docs/baselines.md).
 tune: build

@@ -251,6 +251,12 @@ def report(
             "rows become calibration targets; it also does not reverse k1 against k2. So the",
             "nominal rig stays the default and `paper` ships as a named variant",
             "(`params=exo_env.rig_params('paper')`, `python -m baselines.reproduce --rig paper`).",
+            "",
+            "**Beyond β**: docs/rig_search.md (`make rig-search`) draws 2000 rigs over every",
+            "physically grounded parameter the paper leaves open (J_e, the servo's load",
+            "rejection λ, EA/L, σ₀, β, τ_max) and bounds what any calibration of them can",
+            "predict; no drawn rig reproduces the PID/PID row, the FFPD second fast peak or the",
+            "8 N overshoot.",
         ]
     return "\n".join(lines) + "\n"
 

@@ -19,6 +19,7 @@ that each rig still loses 43 ± 3 %.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import warnings
 from collections import Counter
@@ -141,6 +142,16 @@ def k1_k2_decomposition() -> list[tuple[str, dict[str, float], dict[str, float]]
     return out
 
 
+#: The paper's PD run (section 4.4), which no row judges: its lag (FFPD's 0.06 s is "40 % less",
+#: DOB+FFPD's 0.07 s "30 % less") and both fast peaks ("from 7 N to 38 N", "from 7 N to 80 N").
+PD_RUN = {"lag": 0.1, "fast1_response": 7.0, "fast2_response": 7.0}
+
+
+def pd_misfit(result: dict) -> float:
+    """Sum of squared log ratios of a rig's PD run to the paper's (:data:`PD_RUN`)."""
+    return float(sum(np.log(result["pd"][k] / v) ** 2 for k, v in PD_RUN.items()))
+
+
 def draw(rng: np.random.Generator) -> dict[str, float]:
     """One parameter set over :data:`OPEN`."""
     rig = {}
@@ -189,6 +200,7 @@ def evaluate(rig: dict[str, float]) -> dict:
             "numbers": [float("nan")] * len(LABELS),
             "within": [False] * len(LABELS),
             "labels": list(LABELS),
+            "pd": {k: float("nan") for k in PD_RUN},
             "ended_early": True,
         }
     numbers = rep.paper_numbers(runs)
@@ -199,6 +211,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         "numbers": [float(sim) for _, _, sim, _ in numbers],
         "within": [abs(sim / p - 1.0) <= 0.3 for _, p, sim, _ in numbers],
         "labels": [q for q, *_ in numbers],  # LABELS (tested)
+        "pd": {k: float(runs.metrics["pd"][k]) for k in PD_RUN},
     }
 
 
@@ -305,6 +318,25 @@ def report(results: list[dict], samples: int, seed: int) -> str:
         + (", nor all of the paper's figures" if far else "")
         + " (a sample of the ranges, not a proof).",
     ]
+    fits = [i for i in np.flatnonzero(valid) if np.isfinite(pd_misfit(results[i]))]
+    if fits:
+        best = min(fits, key=lambda i: pd_misfit(results[i]))
+        pd = results[best]["pd"]
+        shown_rows = [n for n, ok in zip(ROW_NAMES[1:], rows[best, 1:], strict=True) if ok]
+        lines += [
+            "",
+            "## A calibration on the one experiment no row judges",
+            "",
+            "The paper's PD run (section 4.4) is the comparison of the lag rows but not a row "
+            "itself: it lags by about 0.1 s (FFPD's 0.06 s is 40 % less, DOB+FFPD's 0.07 s 30 % "
+            "less) and answers both fast peaks with 7 N. The drawn rig that fits it best (least "
+            "squares in log ratio) is "
+            f"{_fmt(results[best]['rig'])}: PD lags by {1000 * pd['lag']:.0f} ms and reaches "
+            f"{pd['fast1_response']:.0f} N and {pd['fast2_response']:.0f} N on the fast peaks. "
+            f"As predictions it shows {len(shown_rows)} of the six rows "
+            f"({', '.join(shown_rows) or 'none'}) and brings {within[best].sum()} of the 8 "
+            "numbers within ±30 %.",
+        ]
     lines += [
         "",
         "## k1 against k2: what the k2 penalty comes from",
@@ -369,12 +401,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=Path("docs/rig_search.md"))
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument(
+        "--results", type=Path, help="also write every rig's verdicts and numbers (JSON lines)"
+    )
     args = ap.parse_args(argv)
     if args.samples < 1:
         ap.error(f"--samples must be at least 1, got {args.samples}")
     if args.workers < 1:
         ap.error(f"--workers must be at least 1, got {args.workers}")
     results = search(args.samples, args.seed, args.workers, progress=not args.no_progress)
+    if args.results is not None:
+        args.results.parent.mkdir(parents=True, exist_ok=True)
+        args.results.write_text("".join(json.dumps(r) + "\n" for r in results))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     png = args.out.parent / "figures" / f"{args.out.stem}.png"
     figure(results, png)

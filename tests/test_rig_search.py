@@ -47,3 +47,25 @@ def test_bad_arguments_are_usage_errors(argv, capsys):
     with pytest.raises(SystemExit):
         rig_search.main(argv)
     assert argv[0] in capsys.readouterr().err
+
+
+def test_the_command_writes_the_report_its_figure_and_every_rigs_results(tmp_path):
+    out = tmp_path / "search.md"
+    rig_search.main(
+        [
+            "--samples",
+            "2",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out),
+            "--results",
+            str(tmp_path / "rigs.jsonl"),
+        ]
+    )
+    assert "## A calibration on the one experiment no row judges" in out.read_text()
+    assert (tmp_path / "figures" / "search.png").exists()
+    lines = (tmp_path / "rigs.jsonl").read_text().splitlines()
+    assert len(lines) == 2
+    assert rig_search.pd_misfit({"pd": dict(rig_search.PD_RUN)}) == 0.0
