@@ -29,9 +29,9 @@ pub struct Plant {
     /// Analogue part of the force sensor.
     pub force_sensor: ForceSensor,
     lever: f64,
-    /// Whether the friction depends on speed (`friction_speed_coeff` > 0), the build of the
-    /// lockstep kernel the plant needs.
-    speed_dependent: bool,
+    /// Whether the friction depends on speed (`friction_speed_coeff` > 0) or the servo has a
+    /// feedforward (`loop_rejection` ≠ 1): the extended build of the lockstep kernel.
+    extended: bool,
     mu_theta: f64,
     c_plus: f64,
     c_minus: f64,
@@ -56,7 +56,7 @@ impl Plant {
             command_delay: DelayLine::new(0, 0.0),
             force_sensor: ForceSensor::new(params, dt),
             lever: 0.0,
-            speed_dependent: false,
+            extended: false,
             mu_theta: f64::NAN,
             c_plus: 0.0,
             c_minus: 0.0,
@@ -82,7 +82,7 @@ impl Plant {
             .reset(delay_samples(params.loop_delay, dt), 0.0);
         self.force_sensor.reset(params, dt);
         self.lever = params.sheave_radius / params.gear_ratio;
-        self.speed_dependent = params.friction_speed_coeff > 0.0;
+        self.extended = params.friction_speed_coeff > 0.0 || params.loop_rejection != 1.0;
         self.step_constants = ServoStep::new(&self.gains, self.lever, dt);
         self.mu_theta = f64::NAN;
         self.set_mu_theta(params.mu_theta);
@@ -229,10 +229,10 @@ impl Plant {
 
     /// Advances `steps` physics steps under the output-shaft speed command `u` (rad/s).
     pub fn run(&mut self, u: f64, steps: u32) {
-        // (The parameter rather than `self.speed_dependent`: callgrind counts a few instructions
-        // a call fewer in this path.)
-        let speed_dependent = self.params.friction_speed_coeff > 0.0;
-        run_lanes::<1>(&mut [Some(self)], &[u], steps, speed_dependent);
+        // (The parameters rather than `self.extended`: callgrind counts a few instructions a
+        // call fewer in this path.)
+        let extended = self.params.friction_speed_coeff > 0.0 || self.params.loop_rejection != 1.0;
+        run_lanes::<1>(&mut [Some(self)], &[u], steps, extended);
     }
 
     /// Advances the plants in the leading `Some` slots (at least one) by `steps` physics steps
@@ -246,32 +246,32 @@ impl Plant {
         steps: u32,
     ) {
         // The narrowest kernel that holds the plants, so that few lanes are padding (a plant
-        // alone takes the one-lane kernel); its build for speed-dependent friction where any
-        // plant's depends on speed.
+        // alone takes the one-lane kernel); its extended build where any plant's friction
+        // depends on speed or any servo has a feedforward.
         let mut n = 0;
-        let mut speed = false;
+        let mut extended = false;
         for plant in plants.iter() {
             let Some(plant) = plant else { break };
             n += 1;
-            speed |= plant.speed_dependent;
+            extended |= plant.extended;
         }
         if n == 1 {
             let (p, _) = plants.split_first_chunk_mut::<1>().expect("32 slots");
-            run_lanes::<1>(p, &[commands[0]], steps, speed);
+            run_lanes::<1>(p, &[commands[0]], steps, extended);
         } else if n <= 4 {
             let (p, _) = plants.split_first_chunk_mut::<4>().expect("32 slots");
             let (c, _) = commands.split_first_chunk::<4>().expect("32 commands");
-            dispatch(p, c, steps, speed);
+            dispatch(p, c, steps, extended);
         } else if n <= 8 {
             let (p, _) = plants.split_first_chunk_mut::<8>().expect("32 slots");
             let (c, _) = commands.split_first_chunk::<8>().expect("32 commands");
-            dispatch(p, c, steps, speed);
+            dispatch(p, c, steps, extended);
         } else if n <= 16 {
             let (p, _) = plants.split_first_chunk_mut::<16>().expect("32 slots");
             let (c, _) = commands.split_first_chunk::<16>().expect("32 commands");
-            dispatch(p, c, steps, speed);
+            dispatch(p, c, steps, extended);
         } else {
-            dispatch(plants, commands, steps, speed);
+            dispatch(plants, commands, steps, extended);
         }
     }
 }

@@ -162,30 +162,66 @@ impl Servo {
         lever: f64,
         dt: f64,
     ) {
-        *self = self.advance(&ServoStep::new(g, lever, dt), u, tension, stiffness);
+        let c = ServoStep::new(g, lever, dt);
+        *self = if g.feedforward != 0.0 {
+            self.advance::<true>(&c, u, tension, stiffness)
+        } else {
+            self.advance::<false>(&c, u, tension, stiffness)
+        };
     }
 
     /// The state one step of `c.dt` later (the update [`Servo::step`] applies). Branch-free, so
-    /// that a loop over the lanes of a lockstep batch vectorises.
+    /// that a loop over the lanes of a lockstep batch vectorises. With `FEEDFORWARD` the
+    /// model-following feedforward of a load rejection λ ≠ 1 is added (a servo at λ = 1 gets
+    /// the same result to the bit either way, its no-load model left where it is); without, the
+    /// I-P loop alone.
     #[inline(always)]
-    pub fn advance(self, c: &ServoStep, u: f64, tension: f64, stiffness: f64) -> Self {
+    pub fn advance<const FEEDFORWARD: bool>(
+        self,
+        c: &ServoStep,
+        u: f64,
+        tension: f64,
+        stiffness: f64,
+    ) -> Self {
         let dt = c.dt;
         let um = c.command_gain * crate::clamp(u, -c.speed_max, c.speed_max);
         let load = c.lever * tension;
         let coupling = c.lever_sq * stiffness * dt;
         let free = c.inertia_dt * self.speed - load;
-        // The no-load loop's step and the feedforward torque that follows it (0 at λ = 1).
-        let ref_speed = (c.inertia_dt * self.ref_speed
-            + c.ref_ki * (self.ref_integrator + dt * um))
-            * c.ref_inverse;
-        let ref_integrator = self.ref_integrator + dt * (um - ref_speed);
-        let feedforward =
-            c.feedforward * (c.inertia_dt * (ref_speed - self.ref_speed) + c.damping * ref_speed);
         // Unsaturated: τ = K_i ξ' − K_p ω' (+ the feedforward) with ξ' = ξ + dt (u_m − ω').
         let inverse = 1.0 / (c.free_denominator + coupling);
-        let speed = (free + c.ki * (self.integrator + dt * um) + feedforward) * inverse;
+        let drive = free + c.ki * (self.integrator + dt * um);
+        // The no-load loop's step and the feedforward torque that follows it, for a servo with
+        // a feedforward (λ ≠ 1); one at λ = 1 keeps its no-load model and adds nothing.
+        let (mut ref_speed, mut ref_integrator, mut feedforward) =
+            (self.ref_speed, self.ref_integrator, 0.0);
+        let mut speed = drive * inverse;
+        if FEEDFORWARD {
+            let on = c.feedforward != 0.0;
+            let next = (c.inertia_dt * self.ref_speed + c.ref_ki * (self.ref_integrator + dt * um))
+                * c.ref_inverse;
+            let torque =
+                c.feedforward * (c.inertia_dt * (next - self.ref_speed) + c.damping * next);
+            ref_integrator = if on {
+                self.ref_integrator + dt * (um - next)
+            } else {
+                ref_integrator
+            };
+            ref_speed = if on { next } else { ref_speed };
+            feedforward = if on { torque } else { 0.0 };
+            speed = if on {
+                (drive + torque) * inverse
+            } else {
+                speed
+            };
+        }
         let integrator = self.integrator + dt * (um - speed);
-        let torque = c.ki * integrator - c.kp * speed + feedforward;
+        let feedback = c.ki * integrator - c.kp * speed;
+        let torque = if FEEDFORWARD && c.feedforward != 0.0 {
+            feedback + feedforward
+        } else {
+            feedback
+        };
         // Saturated: the torque at its limit, the integrator held.
         let held = c.torque_max.copysign(torque);
         let held_speed = (free + held) / (c.saturated_denominator + coupling);

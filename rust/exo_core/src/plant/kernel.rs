@@ -13,32 +13,34 @@ use crate::sensors::low_pass;
 use crate::servo::{Servo, ServoStep};
 
 /// Runs the `L`-lane kernel compiled for the widest vector instructions the processor has, in
-/// its build for speed-dependent friction if `speed_dependent` (see [`speed_dependent`]).
+/// its extended build (speed-dependent friction, the servo's feedforward) if `extended` (see
+/// [`extended`]).
 pub(super) fn dispatch<const L: usize>(
     plants: &mut [Option<&mut Plant>; L],
     commands: &[f64; L],
     steps: u32,
-    speed_dependent: bool,
+    extended: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the processor has the features the function is compiled for.
-            return unsafe { run_lanes_avx512(plants, commands, steps, speed_dependent) };
+            return unsafe { run_lanes_avx512(plants, commands, steps, extended) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: as above.
-            return unsafe { run_lanes_avx2(plants, commands, steps, speed_dependent) };
+            return unsafe { run_lanes_avx2(plants, commands, steps, extended) };
         }
     }
-    run_lanes::<L>(plants, commands, steps, speed_dependent)
+    run_lanes::<L>(plants, commands, steps, extended)
 }
 
-/// Whether the friction of any of the `plants` depends on speed: the build of the kernel they
-/// need (the other build gives the plants whose friction does not the same result to the bit).
+/// Whether any of the `plants` has friction that depends on speed or a servo feedforward (a load
+/// rejection λ ≠ 1): the build of the kernel they need (the extended build gives the plants
+/// that have neither the same result to the bit).
 #[cfg(test)]
-pub(super) fn speed_dependent(plants: &[Option<&mut Plant>]) -> bool {
-    plants.iter().flatten().any(|p| p.speed_dependent)
+pub(super) fn extended(plants: &[Option<&mut Plant>]) -> bool {
+    plants.iter().flatten().any(|p| p.extended)
 }
 
 /// Physics steps per pass of the lockstep loop: the delayed commands are read ahead and the
@@ -46,7 +48,8 @@ pub(super) fn speed_dependent(plants: &[Option<&mut Plant>]) -> bool {
 const CHUNK: usize = 16;
 
 /// The kernel compiled for an instruction set: `$name` runs the plants in the build of
-/// constant capstan factors, or with `speed_dependent` in the one of speed-dependent factors.
+/// constant capstan factors and no servo feedforward, or with `extended` in the one of
+/// speed-dependent factors and the feedforward.
 /// Each build is a function of its own, so the default's is the same code as without that
 /// option.
 macro_rules! kernel_for {
@@ -62,7 +65,7 @@ macro_rules! kernel_for {
             plants: &mut [Option<&mut Plant>; L],
             commands: &[f64; L],
             steps: u32,
-            speed_dependent: bool,
+            extended: bool,
         ) {
             #[target_feature(enable = $feature)]
             unsafe fn constant<const L: usize>(
@@ -84,7 +87,7 @@ macro_rules! kernel_for {
 
             // SAFETY: the processor has the feature (the caller's contract).
             unsafe {
-                if speed_dependent {
+                if extended {
                     speed(plants, commands, steps)
                 } else {
                     constant(plants, commands, steps)
@@ -241,11 +244,12 @@ impl<const L: usize> Lanes<L> {
     }
 
     /// One physics step of every lane under the delayed commands `u`; writes the distal
-    /// tensions to `distal`. With `SPEED` the capstan factors follow each lane's cable speed for
-    /// its friction's speed coefficient in `speed_coeff` (lanes at 0 keep theirs); without, they
-    /// are constant (and `speed_coeff` is not read).
+    /// tensions to `distal`. With `EXTENDED` the capstan factors follow each lane's cable speed for
+    /// its friction's speed coefficient in `speed_coeff` (lanes at 0 keep theirs) and the servo
+    /// adds its feedforward (lanes at λ = 1 add none); without, the factors are constant (and
+    /// `speed_coeff` is not read) and there is no feedforward.
     #[inline(always)]
-    fn step<const SPEED: bool>(
+    fn step<const EXTENDED: bool>(
         &mut self,
         u: &[f64; L],
         distal: &mut [f64; L],
@@ -254,14 +258,14 @@ impl<const L: usize> Lanes<L> {
         let mut slow = [false; L];
         // Each lane's motor-end position less the slack, and its travel in the step.
         let mut moves = [(0.0, 0.0); L];
-        // Each lane's capstan factors in the step, with `SPEED`.
+        // Each lane's capstan factors in the step, with `EXTENDED`.
         let mut factors = [(0.0, 0.0); L];
         // Branch-free over the lanes (so that it vectorises): every lane takes the predicted
         // root; a lane where the prediction is not the root keeps its cable state and is solved
         // afterwards on its own.
         for i in 0..L {
             let c = self.constants.get(i);
-            let law = if SPEED {
+            let law = if EXTENDED {
                 let law = self.law_at(i, c.lever * self.servo.speed[i], speed_coeff[i]);
                 factors[i] = (law.c_plus, law.c_minus);
                 law
@@ -271,7 +275,8 @@ impl<const L: usize> Lanes<L> {
             let before = self.node.get(i);
             let servo = self.servo.get(i);
             let x_before = c.lever * servo.angle;
-            let servo = servo.advance(&c, u[i], before.tension_motor, before.tangent_stiffness);
+            let servo =
+                servo.advance::<EXTENDED>(&c, u[i], before.tension_motor, before.tangent_stiffness);
             self.servo.set(i, &servo);
             let x = c.lever * servo.angle;
             let a = x - self.slack[i];
@@ -290,7 +295,7 @@ impl<const L: usize> Lanes<L> {
             for i in 0..L {
                 if slow[i] {
                     let mut law = self.law.get(i);
-                    if SPEED {
+                    if EXTENDED {
                         (law.c_plus, law.c_minus) = factors[i];
                     }
                     let before = self.node.get(i);
@@ -327,26 +332,26 @@ impl Work {
 }
 
 /// Steps the plants in the leading `Some` slots by `steps` physics steps under `commands`, in
-/// lockstep; `speed_dependent` where the friction of any of them depends on speed (see
-/// [`speed_dependent`]).
+/// lockstep; `extended` where the friction of any of them depends on speed or any has a servo
+/// feedforward (see [`extended`]).
 #[inline(always)]
 pub(super) fn run_lanes<const L: usize>(
     slots: &mut [Option<&mut Plant>; L],
     commands: &[f64; L],
     steps: u32,
-    speed_dependent: bool,
+    extended: bool,
 ) {
-    if speed_dependent {
-        run_lanes_speed(slots, commands, steps)
+    if extended {
+        run_lanes_extended(slots, commands, steps)
     } else {
         run_lanes_with::<L, false>(slots, commands, steps)
     }
 }
 
-/// [`run_lanes`] where some plant's friction depends on speed, out of line (so that the step
-/// of constant factors stays the code it is without that option).
+/// [`run_lanes`] where some plant's friction depends on speed or some servo has a feedforward,
+/// out of line (so that the default step stays the code it is without those options).
 #[inline(never)]
-fn run_lanes_speed<const L: usize>(
+fn run_lanes_extended<const L: usize>(
     slots: &mut [Option<&mut Plant>; L],
     commands: &[f64; L],
     steps: u32,
@@ -354,9 +359,10 @@ fn run_lanes_speed<const L: usize>(
     run_lanes_with::<L, true>(slots, commands, steps)
 }
 
-/// [`run_lanes`] with (`SPEED`) or without capstan factors that follow the cable speed.
+/// [`run_lanes`] with (`EXTENDED`) or without capstan factors that follow the cable speed and
+/// the servo's feedforward.
 #[inline(always)]
-fn run_lanes_with<const L: usize, const SPEED: bool>(
+fn run_lanes_with<const L: usize, const EXTENDED: bool>(
     slots: &mut [Option<&mut Plant>; L],
     commands: &[f64; L],
     steps: u32,
@@ -378,7 +384,7 @@ fn run_lanes_with<const L: usize, const SPEED: bool>(
     for i in 0..L {
         lanes.load(i, plants[i.min(n - 1)].as_deref().expect("leading slots"));
     }
-    let speed_coeff: [f64; L] = if SPEED {
+    let speed_coeff: [f64; L] = if EXTENDED {
         std::array::from_fn(|i| {
             let plant = plants[i.min(n - 1)].as_deref().expect("leading slots");
             plant.params.friction_speed_coeff
@@ -408,7 +414,7 @@ fn run_lanes_with<const L: usize, const SPEED: bool>(
             }
         }
         for (u, d) in delayed.iter().zip(distal.iter_mut()).take(m) {
-            lanes.step::<SPEED>(u, d, &speed_coeff);
+            lanes.step::<EXTENDED>(u, d, &speed_coeff);
         }
         // All the delays first, then all the filtering: a vector load of a row just written
         // lane by lane would wait for the stores to drain.

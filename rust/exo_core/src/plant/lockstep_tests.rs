@@ -228,7 +228,7 @@ impl Kernel {
         }
         let mut held = [0.0; L];
         held[..commands.len()].copy_from_slice(commands);
-        let speed = speed_dependent(&slots);
+        let speed = extended(&slots);
         match self {
             Kernel::Slots => {
                 let slots: &mut [Option<&mut Plant>; LANES] =
