@@ -334,9 +334,6 @@ fn what_cannot_run_on_a_rig_is_refused_with_the_reason() {
     assert!(err.to_string().contains("oracle"), "{err}");
     let err = RealtimeController::learned(actor(3, 0), plain.clone()).unwrap_err();
     assert!(err.to_string().contains("observations"), "{err}");
-    let repeat = config(&[("action_repeat", Value::Int(2))], false);
-    let err = RealtimeController::preset("pd", &[], repeat).unwrap_err();
-    assert!(err.to_string().contains("action_repeat"), "{err}");
     let mut c = RealtimeController::preset("pd", &[], plain).unwrap();
     assert!(c.step(&Sample::default()).is_err(), "step before start");
     let bad = Sample {
@@ -345,4 +342,112 @@ fn what_cannot_run_on_a_rig_is_refused_with_the_reason() {
     };
     let err = c.start(&bad).unwrap_err();
     assert!(err.to_string().contains("sample.force"), "{err}");
+}
+
+/// An actor's actions, each held for `repeat` calls (the first taken at the first call).
+fn held_actor(mut mlp: Mlp, repeat: i64) -> impl FnMut(&[f32]) -> f64 {
+    let (mut calls, mut action) = (0, 0.0);
+    move |obs| {
+        if calls % repeat == 0 {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            action = f64::from(a[0]);
+        }
+        calls += 1;
+        action
+    }
+}
+
+#[test]
+fn an_agent_that_holds_its_action_for_several_periods_replays_to_the_bit() {
+    // The environment at `action_repeat` N steps, period by period, what the environment at 1
+    // steps with the agent's action held for N steps (only the rewards differ: checked on the
+    // commands and forces at the ends of the agent's steps); so the controller made for N,
+    // fed every period's readings, must give the latter's commands and observations.
+    let monitored = [
+        ("residual_monitor_rate", Value::Float(2.0)),
+        ("residual_monitor_split", Value::Bool(true)),
+        ("residual_error_floor", Value::Float(0.5)),
+    ];
+    for repeat in [2i64, 3] {
+        let with_repeat = |mut keywords: Vec<(&'static str, Value)>| {
+            keywords.push(("action_repeat", Value::Int(repeat)));
+            keywords
+        };
+        let every = residual_config_with(&monitored);
+        let held = residual_config_with(&with_repeat(monitored.to_vec()));
+        let mlp = actor(every.observation_dim(), 21);
+        // The equivalence the replay rests on.
+        let (mut a, mut b) = (
+            ForceEnv::new(every.clone()).unwrap(),
+            ForceEnv::new(held.clone()).unwrap(),
+        );
+        let (mut obs_a, mut obs_b) = (
+            vec![0.0f32; a.layout().dim()],
+            vec![0.0f32; b.layout().dim()],
+        );
+        a.reset(Some(21), &[], &mut obs_a).unwrap();
+        b.reset(Some(21), &[], &mut obs_b).unwrap();
+        let (mut act_a, mut act_b) = (held_actor(mlp.clone(), repeat), held_actor(mlp.clone(), 1));
+        let mut agent_steps = 0;
+        'episode: loop {
+            let action = act_b(&obs_b);
+            for _ in 0..repeat {
+                assert_eq!(act_a(&obs_a), action);
+                if a.step(action, &mut obs_a).unwrap().truncated {
+                    break 'episode;
+                }
+            }
+            let out = b.step(action, &mut obs_b).unwrap();
+            agent_steps += 1;
+            assert_eq!(
+                a.info().command,
+                b.info().command,
+                "agent step {agent_steps}"
+            );
+            assert_eq!(a.info().force, b.info().force, "agent step {agent_steps}");
+            assert_eq!(obs_a, obs_b, "agent step {agent_steps}");
+            if out.terminated || out.truncated {
+                break;
+            }
+        }
+        assert!(agent_steps > 100, "{agent_steps}");
+        let controller = RealtimeController::learned(mlp.clone(), held).unwrap();
+        replay(
+            ForceEnv::new(every).unwrap(),
+            controller,
+            21,
+            held_actor(mlp, repeat),
+        );
+
+        // A pure agent, and a preset served as a policy that holds its action.
+        let plain = |keywords: Vec<(&'static str, Value)>| config(&keywords, false);
+        let base = vec![
+            ("randomize", Value::Bool(true)),
+            ("observe_travel", Value::Bool(true)),
+            ("episode_seconds", Value::Float(2.0)),
+        ];
+        let every = plain(base.clone());
+        let held = plain(with_repeat(base));
+        let mlp = actor(every.observation_dim(), 23);
+        let controller = RealtimeController::learned(mlp.clone(), held.clone()).unwrap();
+        replay(
+            ForceEnv::new(every.clone()).unwrap(),
+            controller,
+            23,
+            held_actor(mlp, repeat),
+        );
+        let controller = RealtimeController::preset("dob_ffpd", &[], held).unwrap();
+        let mut policy = exo_core::control::preset::build("dob_ffpd", 1e-3, &[]).unwrap();
+        let layout = every.layout().clone();
+        policy.reset();
+        let (mut calls, mut action) = (0, 0.0);
+        replay(ForceEnv::new(every).unwrap(), controller, 29, move |obs| {
+            if calls % repeat == 0 {
+                action = f64::from(policy.action(&layout.decode(obs)) as f32);
+            }
+            calls += 1;
+            action
+        });
+    }
 }

@@ -154,8 +154,8 @@ pub unsafe extern "C" fn exo_controller_preset(
 
 /// The trained agent exported in folder `dir` (`exo-export`), tracking `reference` (null: the
 /// profile it was trained on). Null on error (a missing or malformed export, an observation
-/// the environment of its keywords does not give, an agent that acts less often than every
-/// control period).
+/// the environment of its keywords does not give). An agent trained with `action_repeat` N
+/// acts every N control periods, its base (if any) every period, as in training.
 ///
 /// # Safety
 /// `dir` and `reference` are null or NUL-terminated strings.

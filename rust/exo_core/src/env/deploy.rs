@@ -7,8 +7,8 @@
 //! encoder's angle and speed, the command the servo was given) and returns the speed command
 //! for the next period. It keeps what the environment keeps for its controllers: the time and
 //! the reference, the gait phase, the online estimates, the base controller's state, the
-//! agent's last action (agents that act every period); it builds the observation with the
-//! environment's own layout. Fed the readings of an environment's episode, it gives that
+//! agent's last action, held for `action_repeat` periods as in training (the base, if any,
+//! still acts every period); it builds the observation with the environment's own layout. Fed the readings of an environment's episode, it gives that
 //! episode's commands to the bit (tested against [`ForceEnv`](super::ForceEnv) in
 //! `tests/deploy.rs`). A step allocates nothing.
 
@@ -83,6 +83,8 @@ pub struct RealtimeController {
     /// The running tracking error of `residual_error_floor`.
     supervisor: Supervisor,
     started: bool,
+    /// Periods since the agent last acted (its action is held for `action_repeat` of them).
+    held: u32,
 }
 
 fn refuse_oracle(name: &str) -> Result<()> {
@@ -136,16 +138,6 @@ impl RealtimeController {
     }
 
     fn new(config: ValidConfig, policy: Policy) -> Result<Self> {
-        if config.action_repeat != 1 {
-            return Err(Error::invalid(
-                "action_repeat",
-                format!(
-                    "is {}; the real-time controller runs agents that act every control period \
-                     (action_repeat = 1)",
-                    config.action_repeat
-                ),
-            ));
-        }
         let estimates = OnlineEstimates::new(&config)?;
         let reference = config.reference.fixed().cloned().ok_or_else(|| {
             Error::invalid(
@@ -176,6 +168,7 @@ impl RealtimeController {
             action: 0.0,
             last: Sample::default(),
             started: false,
+            held: 0,
         })
     }
 
@@ -225,6 +218,7 @@ impl RealtimeController {
         self.supervisor.reset();
         self.last = *sample;
         self.started = true;
+        self.held = 0;
         self.agent_step()
     }
 
@@ -254,23 +248,38 @@ impl RealtimeController {
                 command: sample.command,
             });
         }
+        self.held += 1;
+        if self.held < self.config.action_repeat {
+            // Within an agent step: the action held, the base acting on this period's readings.
+            self.base_step();
+            return Ok(self.command_fraction() * RATED_SPEED);
+        }
+        self.held = 0;
         self.agent_step()
+    }
+
+    /// The observation and the base's command of a period (within an agent step, the
+    /// environment's mid-step base update; at one, what the agent then reads).
+    fn base_step(&mut self) {
+        self.write_obs();
+        if let Policy::Learned { base: Some(b), .. } = &mut self.policy {
+            let layout = self.config.layout();
+            self.base_next = f64::from(b.action(&layout.decode(&self.obs)) as f32);
+            if let Some(i) = self.base_slot {
+                layout.set(i, self.base_next * RATED_SPEED, &mut self.obs);
+            }
+        }
     }
 
     /// The observation, the base's command and the agent's action at an agent step; the
     /// command of the next period.
     fn agent_step(&mut self) -> Result<f64> {
-        self.write_obs();
-        let layout = self.config.layout();
+        self.base_step();
         self.action = match &mut self.policy {
-            Policy::Preset(c) => f64::from(c.action(&layout.decode(&self.obs)) as f32),
-            Policy::Learned { base, mlp } => {
-                if let Some(b) = base.as_mut() {
-                    self.base_next = f64::from(b.action(&layout.decode(&self.obs)) as f32);
-                    if let Some(i) = self.base_slot {
-                        layout.set(i, self.base_next * RATED_SPEED, &mut self.obs);
-                    }
-                }
+            Policy::Preset(c) => {
+                f64::from(c.action(&self.config.layout().decode(&self.obs)) as f32)
+            }
+            Policy::Learned { mlp, .. } => {
                 let mut a = [0.0f32];
                 mlp.act_batch(&self.obs, &mut a)?;
                 f64::from(a[0])
