@@ -27,6 +27,8 @@ DRAWN = [
     "force_noise",
     "force_cutoff",
     "force_delay",
+    "friction_speed_coeff",
+    "loop_rejection",
 ]
 
 
