@@ -294,29 +294,23 @@ def comparison_rows(runs: Runs, set_name: str = "paper") -> list[tuple[str, str,
     return rows
 
 
+#: Each number the paper gives: (quantity, the paper's value, run, metric, role).
+PAPER_NUMBERS: tuple[tuple[str, float, str, str, str], ...] = (
+    ("PID/PID lag in 0–0.4 s (s)", 0.1, "pid_pid", "lag", "calibration"),
+    ("FFPD lag in 0–0.4 s (s)", 0.06, "ffpd", "lag", "prediction"),
+    ("FFPD first fast peak (N)", 38.0, "ffpd", "fast1_response", "prediction"),
+    ("FFPD second fast peak (N)", 14.0, "ffpd", "fast2_response", "prediction"),
+    ("DOB + FFPD lag in 0–0.4 s, k1 (s)", 0.07, "dob_ffpd_k1", "lag", "prediction"),
+    ("DOB + FFPD second fast peak, k1 (N)", 80.0, "dob_ffpd_k1", "fast2_response", "prediction"),
+    ("DOB + FFPD second fast peak, k2 (N)", 66.0, "dob_ffpd_k2", "fast2_response", "prediction"),
+    ("DOB + FFPD overshoot at 1.2 s, k1 (N)", 8.0, "dob_ffpd_k1", "overshoot", "prediction"),
+)
+
+
 def paper_numbers(runs: Runs) -> list[tuple[str, float, float, str]]:
     """(quantity, paper, simulation, role) for each number the paper gives, paper set."""
     m = runs.metrics
-    return [
-        ("PID/PID lag in 0–0.4 s (s)", 0.1, m["pid_pid"]["lag"], "calibration"),
-        ("FFPD lag in 0–0.4 s (s)", 0.06, m["ffpd"]["lag"], "prediction"),
-        ("FFPD first fast peak (N)", 38.0, m["ffpd"]["fast1_response"], "prediction"),
-        ("FFPD second fast peak (N)", 14.0, m["ffpd"]["fast2_response"], "prediction"),
-        ("DOB + FFPD lag in 0–0.4 s, k1 (s)", 0.07, m["dob_ffpd_k1"]["lag"], "prediction"),
-        (
-            "DOB + FFPD second fast peak, k1 (N)",
-            80.0,
-            m["dob_ffpd_k1"]["fast2_response"],
-            "prediction",
-        ),
-        (
-            "DOB + FFPD second fast peak, k2 (N)",
-            66.0,
-            m["dob_ffpd_k2"]["fast2_response"],
-            "prediction",
-        ),
-        ("DOB + FFPD overshoot at 1.2 s, k1 (N)", 8.0, m["dob_ffpd_k1"]["overshoot"], "prediction"),
-    ]
+    return [(q, paper, m[run][key], role) for q, paper, run, key, role in PAPER_NUMBERS]
 
 
 def _ratio(metrics: dict[str, float], peak: str) -> float:

@@ -79,17 +79,8 @@ ROW_NAMES = (
 )
 
 
-#: The paper's numbers, in the order of :func:`baselines.reproduce.paper_numbers`.
-LABELS = (
-    "PID/PID lag in 0–0.4 s (s)",
-    "FFPD lag in 0–0.4 s (s)",
-    "FFPD first fast peak (N)",
-    "FFPD second fast peak (N)",
-    "DOB + FFPD lag in 0–0.4 s, k1 (s)",
-    "DOB + FFPD second fast peak, k1 (N)",
-    "DOB + FFPD second fast peak, k2 (N)",
-    "DOB + FFPD overshoot at 1.2 s, k1 (N)",
-)
+#: The paper's numbers (:data:`baselines.reproduce.PAPER_NUMBERS`).
+LABELS = tuple(q for q, *_ in rep.PAPER_NUMBERS)
 
 
 #: Idealisations of the nominal rig, one at a time and together, for the k1/k2 experiment.
@@ -210,7 +201,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         "rows": [bool(r[3]) for r in rep.comparison_rows(runs)],
         "numbers": [float(sim) for _, _, sim, _ in numbers],
         "within": [abs(sim / p - 1.0) <= 0.3 for _, p, sim, _ in numbers],
-        "labels": [q for q, *_ in numbers],  # LABELS (tested)
+        "labels": list(LABELS),
         "pd": {k: float(runs.metrics["pd"][k]) for k in PD_RUN},
     }
 

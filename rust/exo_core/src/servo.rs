@@ -193,11 +193,11 @@ impl Servo {
         let drive = free + c.ki * (self.integrator + dt * um);
         // The no-load loop's step and the feedforward torque that follows it, for a servo with
         // a feedforward (λ ≠ 1); one at λ = 1 keeps its no-load model and adds nothing.
+        let on = FEEDFORWARD && c.feedforward != 0.0;
         let (mut ref_speed, mut ref_integrator, mut feedforward) =
             (self.ref_speed, self.ref_integrator, 0.0);
         let mut speed = drive * inverse;
         if FEEDFORWARD {
-            let on = c.feedforward != 0.0;
             let next = (c.inertia_dt * self.ref_speed + c.ref_ki * (self.ref_integrator + dt * um))
                 * c.ref_inverse;
             let torque =
@@ -208,7 +208,7 @@ impl Servo {
                 ref_integrator
             };
             ref_speed = if on { next } else { ref_speed };
-            feedforward = if on { torque } else { 0.0 };
+            feedforward = torque;
             speed = if on {
                 (drive + torque) * inverse
             } else {
@@ -217,11 +217,7 @@ impl Servo {
         }
         let integrator = self.integrator + dt * (um - speed);
         let feedback = c.ki * integrator - c.kp * speed;
-        let torque = if FEEDFORWARD && c.feedforward != 0.0 {
-            feedback + feedforward
-        } else {
-            feedback
-        };
+        let torque = if on { feedback + feedforward } else { feedback };
         // Saturated: the torque at its limit, the integrator held.
         let held = c.torque_max.copysign(torque);
         let held_speed = (free + held) / (c.saturated_denominator + coupling);

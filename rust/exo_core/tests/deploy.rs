@@ -53,6 +53,20 @@ fn actor(inputs: usize, seed: u64) -> Mlp {
     Mlp::new(layers, None, Squash::Clip).unwrap()
 }
 
+/// The actions of `mlp`, each held for `repeat` calls (the first taken at the first call).
+fn acts(mut mlp: Mlp, repeat: i64) -> impl FnMut(&[f32]) -> f64 {
+    let (mut calls, mut action) = (0, 0.0);
+    move |obs| {
+        if calls % repeat == 0 {
+            let mut a = [0.0f32];
+            mlp.act_batch(obs, &mut a).unwrap();
+            action = f64::from(a[0]);
+        }
+        calls += 1;
+        action
+    }
+}
+
 fn sample(env: &ForceEnv) -> Sample {
     let info = env.info();
     Sample {
@@ -99,14 +113,10 @@ fn replay(
 /// Replays a random actor (seeded by `seed`) in the environment and the controller of
 /// `config`; returns the episode's steps.
 fn replay_actor(config: &ValidConfig, seed: u64) -> usize {
-    let mut mlp = actor(config.observation_dim(), seed);
+    let mlp = actor(config.observation_dim(), seed);
     let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
     let env = ForceEnv::new(config.clone()).unwrap();
-    replay(env, controller, seed, |obs| {
-        let mut a = [0.0f32];
-        mlp.act_batch(obs, &mut a).unwrap();
-        f64::from(a[0])
-    })
+    replay(env, controller, seed, acts(mlp, 1))
 }
 
 /// The servo commands of an episode of the environment of `config` (seed `seed`) under the
@@ -224,11 +234,7 @@ fn the_split_harm_monitor_runs_in_the_controller_as_in_the_environment() {
         let mut mlp = feedback_actor(&config, g);
         let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
         let env = ForceEnv::new(config.clone()).unwrap();
-        let steps = replay(env, controller, seed, |obs| {
-            let mut a = [0.0f32];
-            mlp.act_batch(obs, &mut a).unwrap();
-            f64::from(a[0])
-        });
+        let steps = replay(env, controller, seed, acts(mlp.clone(), 1));
         assert_eq!(steps, 3000);
         let mut commands =
             |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
@@ -250,17 +256,13 @@ fn a_pure_agent_and_a_preset_also_replay_to_the_bit() {
         ],
         false,
     );
-    let mut mlp = actor(plain.observation_dim(), 9);
+    let mlp = actor(plain.observation_dim(), 9);
     let controller = RealtimeController::learned(mlp.clone(), plain.clone()).unwrap();
     replay(
         ForceEnv::new(plain.clone()).unwrap(),
         controller,
         9,
-        |obs| {
-            let mut a = [0.0f32];
-            mlp.act_batch(obs, &mut a).unwrap();
-            f64::from(a[0])
-        },
+        acts(mlp, 1),
     );
     let controller = RealtimeController::preset("dob_ffpd", &[], plain.clone()).unwrap();
     let mut policy = exo_core::control::preset::build("dob_ffpd", 1e-3, &[]).unwrap();
@@ -318,13 +320,9 @@ fn the_payout_limit_holds_a_paying_out_agent_and_replays_to_the_bit() {
         "the travel stops at the limit: {held} (free {free})"
     );
     let limited = keywords(Some(limit));
-    let mut mlp = pay_out(limited.observation_dim());
+    let mlp = pay_out(limited.observation_dim());
     let controller = RealtimeController::learned(mlp.clone(), limited.clone()).unwrap();
-    replay(ForceEnv::new(limited).unwrap(), controller, 5, |obs| {
-        let mut a = [0.0f32];
-        mlp.act_batch(obs, &mut a).unwrap();
-        f64::from(a[0])
-    });
+    replay(ForceEnv::new(limited).unwrap(), controller, 5, acts(mlp, 1));
 }
 
 #[test]
@@ -342,20 +340,6 @@ fn what_cannot_run_on_a_rig_is_refused_with_the_reason() {
     };
     let err = c.start(&bad).unwrap_err();
     assert!(err.to_string().contains("sample.force"), "{err}");
-}
-
-/// An actor's actions, each held for `repeat` calls (the first taken at the first call).
-fn held_actor(mut mlp: Mlp, repeat: i64) -> impl FnMut(&[f32]) -> f64 {
-    let (mut calls, mut action) = (0, 0.0);
-    move |obs| {
-        if calls % repeat == 0 {
-            let mut a = [0.0f32];
-            mlp.act_batch(obs, &mut a).unwrap();
-            action = f64::from(a[0]);
-        }
-        calls += 1;
-        action
-    }
 }
 
 #[test]
@@ -388,7 +372,7 @@ fn an_agent_that_holds_its_action_for_several_periods_replays_to_the_bit() {
         );
         a.reset(Some(21), &[], &mut obs_a).unwrap();
         b.reset(Some(21), &[], &mut obs_b).unwrap();
-        let (mut act_a, mut act_b) = (held_actor(mlp.clone(), repeat), held_actor(mlp.clone(), 1));
+        let (mut act_a, mut act_b) = (acts(mlp.clone(), repeat), acts(mlp.clone(), 1));
         let mut agent_steps = 0;
         'episode: loop {
             let action = act_b(&obs_b);
@@ -417,7 +401,7 @@ fn an_agent_that_holds_its_action_for_several_periods_replays_to_the_bit() {
             ForceEnv::new(every).unwrap(),
             controller,
             21,
-            held_actor(mlp, repeat),
+            acts(mlp, repeat),
         );
 
         // A pure agent, and a preset served as a policy that holds its action.
@@ -435,7 +419,7 @@ fn an_agent_that_holds_its_action_for_several_periods_replays_to_the_bit() {
             ForceEnv::new(every.clone()).unwrap(),
             controller,
             23,
-            held_actor(mlp, repeat),
+            acts(mlp, repeat),
         );
         let controller = RealtimeController::preset("dob_ffpd", &[], held).unwrap();
         let mut policy = exo_core::control::preset::build("dob_ffpd", 1e-3, &[]).unwrap();

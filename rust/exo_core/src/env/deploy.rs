@@ -8,9 +8,10 @@
 //! for the next period. It keeps what the environment keeps for its controllers: the time and
 //! the reference, the gait phase, the online estimates, the base controller's state, the
 //! agent's last action, held for `action_repeat` periods as in training (the base, if any,
-//! still acts every period); it builds the observation with the environment's own layout. Fed the readings of an environment's episode, it gives that
-//! episode's commands to the bit (tested against [`ForceEnv`](super::ForceEnv) in
-//! `tests/deploy.rs`). A step allocates nothing.
+//! still acts every period); it builds the observation with the environment's own layout. Fed
+//! the readings of an environment's episode, it gives that episode's commands to the bit
+//! (tested against [`ForceEnv`](super::ForceEnv) in `tests/deploy.rs`). A step allocates
+//! nothing.
 
 use super::config::ValidConfig;
 use super::estimates::OnlineEstimates;
