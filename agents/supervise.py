@@ -74,6 +74,10 @@ MONITOR_RATES = (0.0, 0.5, 0.75, 1.0, 2.0)
 #: (``residual_monitor_split``, docs/model.md): a residual that helps one way and hurts the other
 #: keeps only the helpful half. ``--whole-monitor`` gives them one factor for both.
 MONITOR_SPLIT = True
+#: Whether the candidates of an agent with a gate (``residual_gate``) latch it
+#: (``residual_gate_latch``, docs/model.md): after a reading at the gate the base alone takes the
+#: cable back up to twice the gate. ``--no-latch`` leaves the gate as trained.
+GATE_LATCH = True
 RECORD = "supervisor.json"
 #: ``--write`` refuses (without ``--force``) a choice that keeps less of the agent's validation
 #: gain over its base than this: a supervisor that all but switches the agent off.
@@ -105,13 +109,17 @@ def candidates(
     warmups: Sequence[float] = WARMUPS,
     rates: Sequence[float] = MONITOR_RATES,
     split: bool = MONITOR_SPLIT,
+    latch: bool = False,
 ) -> list[dict[str, Any]]:
     """For every warm-up and every monitor rate (0: none; a monitor split by the sign of the
-    contribution where ``split``): no floor, then every floor × window."""
-    out: list[dict[str, Any]] = []
+    contribution where ``split``): no floor, then every floor × window; each with the gate
+    latched where ``latch``, after the agent as trained (no keyword)."""
+    out: list[dict[str, Any]] = [{}] if latch else []
     for warmup in warmups:
         for rate in rates:
             extra: dict[str, Any] = {"residual_warmup": float(warmup)} if warmup > 0 else {}
+            if latch:
+                extra["residual_gate_latch"] = True
             if rate > 0:
                 extra["residual_monitor_rate"] = float(rate)
                 if split:
@@ -163,6 +171,8 @@ def label(deployment: dict[str, Any]) -> str:
     if "residual_monitor_rate" in deployment:
         split = "split " if deployment.get("residual_monitor_split") else ""
         parts.append(f"{split}monitor {deployment['residual_monitor_rate']:g}/s")
+    if deployment.get("residual_gate_latch"):
+        parts.append("latched gate")
     return "; ".join(parts) or "none"
 
 
@@ -352,6 +362,11 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="monitors of one factor for the whole residual (default: pulls and releases apart)",
     )
+    p.add_argument(
+        "--no-latch",
+        action="store_true",
+        help="leave an agent's gate as trained (default: latched, residual_gate_latch)",
+    )
     p.add_argument("--write", action="store_true", help="deploy the choice with the agent")
     p.add_argument(
         "--force", action="store_true", help="with --write: also when no candidate passes"
@@ -385,7 +400,14 @@ def main(argv: list[str] | None = None) -> None:
     base, entries = measure(
         trained,
         candidates(
-            args.floors, args.windows, args.warmups, args.rates, split=not args.whole_monitor
+            args.floors,
+            args.windows,
+            args.warmups,
+            args.rates,
+            split=not args.whole_monitor,
+            latch=GATE_LATCH
+            and not args.no_latch
+            and float(model.config.env_kwargs.get("residual_gate", 0.0)) > 0.0,
         ),
         validation_conditions(),
         progress=not args.no_progress,

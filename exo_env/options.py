@@ -29,6 +29,7 @@ DEPLOYMENT_KEYWORDS = (
     "residual_monitor_cutoff",
     "residual_monitor_delay",
     "residual_monitor_split",
+    "residual_gate_latch",
 )
 
 #: The environment keywords that change what an agent observes or what its action does: an

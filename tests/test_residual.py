@@ -290,6 +290,33 @@ def test_the_monitor_holds_back_a_residual_that_raises_the_error_and_passes_one_
         BowdenForceResidualEnv(residual_monitor_split=0.5)
 
 
+def test_the_latched_gate_keeps_the_residual_off_until_the_reading_is_back_above_twice_the_gate():
+    # A gate at 10 N, which the knee gait's 5 N troughs cross: judged alone, the residual is
+    # back as soon as a reading passes 10 N; latched, only above 20 N.
+    common = {"residual_scale": 1.0, "residual_gate": 10.0, "episode_seconds": 2.0}
+    shares = {}
+    for latch in (False, True):
+        env = BowdenForceResidualEnv(**common, residual_gate_latch=latch)
+        env.reset(seed=0)
+        rows = []
+        for _ in range(2000):
+            _, _, term, trunc, info = env.step(np.full(1, 0.01, np.float32))
+            rows.append((info["force_measured"], info["residual_share"]))
+            if term or trunc:
+                break
+        shares[latch] = np.array(rows)
+    force, share = shares[True][:, 0], shares[True][:, 1]
+    # The share a period reports follows the readings before it: the latch closes after a
+    # reading at or below 10 N and opens after one above 20 N.
+    closed = np.flatnonzero(share[1:] == 0.0) + 1
+    assert len(closed) > 0 and np.all(force[closed - 1] <= 20.0)
+    between = np.flatnonzero((force[:-1] > 10.0) & (force[:-1] <= 20.0)) + 1
+    assert np.any(share[between] == 0.0) and np.all(shares[False][:, 1] > 0.0)
+    assert np.all(share[np.flatnonzero(force[:-1] > 20.0) + 1] > 0.0)
+    with pytest.raises((TypeError, ValueError), match="residual_gate_latch"):
+        BowdenForceResidualEnv(residual_gate_latch=0.5)
+
+
 def test_options_and_errors():
     env = BowdenForceResidualEnv(base="pd", observe_base=False)
     assert env.observation_space.shape == (13,)

@@ -133,6 +133,17 @@ def test_the_candidates_monitors_are_split_unless_asked_for_whole_ones():
     ]
 
 
+def test_the_candidates_latch_the_gate_after_the_agent_as_trained_when_asked():
+    latched = supervise.candidates(floors=(1.0,), windows=(1.0,), rates=(0.0, 2.0), latch=True)
+    assert latched[0] == {}
+    assert all(c["residual_gate_latch"] is True for c in latched[1:])
+    assert len(latched) == 1 + len(
+        supervise.candidates(floors=(1.0,), windows=(1.0,), rates=(0.0, 2.0))
+    )
+    assert supervise.label(latched[1]) == "latched gate"
+    assert supervise.label(latched[-1]) == "1 N, 1 s; split monitor 2/s; latched gate"
+
+
 def test_deployment_keywords_travel_with_the_agent(tmp_path):
     folder = shipped_copy(tmp_path)
     config = TrainConfig.load(folder / "config.yml")

@@ -31,6 +31,7 @@ fn residual_config_with(extra: &[(&str, Value)]) -> ValidConfig {
         ("residual_gate", Value::Float(2.0)),
         ("episode_seconds", Value::Float(3.0)),
     ];
+    keywords.retain(|(k, _)| extra.iter().all(|(e, _)| e != k));
     keywords.extend(extra.iter().cloned());
     config(&keywords, true)
 }
@@ -243,6 +244,28 @@ fn the_split_harm_monitor_runs_in_the_controller_as_in_the_environment() {
         assert_eq!(split[0], base[0]);
         assert_ne!(split, base);
         assert_ne!(split, commands(&whole, 1.0));
+    }
+}
+
+#[test]
+fn the_latched_gate_runs_in_the_controller_as_in_the_environment() {
+    // A gate at 10 N, which the knee gait's 5 N troughs cross every cycle, latched: the
+    // controller replays the environment to the bit, and the episode is neither the base's nor
+    // the one with the gate judging each reading alone.
+    let gate = [("residual_gate", Value::Float(10.0))];
+    let plain = residual_config_with(&gate);
+    let config =
+        residual_config_with(&[gate[0].clone(), ("residual_gate_latch", Value::Bool(true))]);
+    for (seed, g) in [(3, 2.0), (7, -2.0)] {
+        let mut mlp = feedback_actor(&config, g);
+        let controller = RealtimeController::learned(mlp.clone(), config.clone()).unwrap();
+        let env = ForceEnv::new(config.clone()).unwrap();
+        assert_eq!(replay(env, controller, seed, acts(mlp.clone(), 1)), 3000);
+        let mut commands =
+            |config: &ValidConfig, scale: f32| episode_commands(config, &mut mlp, seed, scale);
+        let latched = commands(&config, 1.0);
+        assert_ne!(latched, commands(&config, 0.0));
+        assert_ne!(latched, commands(&plain, 1.0));
     }
 }
 

@@ -80,6 +80,17 @@ crate::options_table! {
         /// Force reading below which the residual is not applied (N; 0: always applied): a
         /// slack cable is left to the base to take up, so that no residual can hold it slack.
         gate as "residual_gate": f64 = 0.0, Bounds::range(0.0, 100.0), "N";
+        /// Whether the gate latches (with `residual_gate` > 0; off: the gate judges each control
+        /// period's reading alone): once the reading falls to the gate or below, the residual
+        /// stays off until the reading is back above twice the gate, a Schmitt trigger whose
+        /// band is the gate itself. A base whose disturbance observer switches off at a slack
+        /// reading (`slack_force`, the gate's 2 N in the shipped agents) has been cancelling the
+        /// low-frequency part of the residual as a disturbance; when a noisy reading near the
+        /// gate restarts it, the residual's held release is free at once, and on a stiff spring
+        /// it slackens the cable within a few milliseconds. The latch leaves the base alone to
+        /// take the cable back up. It only holds the residual back, so an agent may be given
+        /// it without retraining.
+        gate_latch as "residual_gate_latch": bool = false, Bounds::NONE, "";
         /// Deadband `δ` of the action (0: none): an action with `|a| ≤ δ` adds nothing, and a
         /// larger one adds `sign(a) (|a| − δ) / (1 − δ)` in its place, so that the whole range
         /// stays reachable. The base alone is a set of actions, not one point, and an agent

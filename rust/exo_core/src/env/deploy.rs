@@ -240,6 +240,7 @@ impl RealtimeController {
         if let Some(r) = self.config.residual.as_ref() {
             let measured = self.reference_now[0] - sample.force;
             self.supervisor.update(r, measured, self.config.control_dt);
+            self.supervisor.gate(r, sample.force);
         }
         if let Some(e) = self.estimates.as_mut() {
             e.update(&Measurement {
@@ -296,7 +297,7 @@ impl RealtimeController {
         let fraction = match (&self.config.residual, &self.policy) {
             (Some(r), Policy::Learned { base: Some(_), .. }) => {
                 let force = self.last.force;
-                let c = r.contribution(a, force);
+                let c = self.supervisor.contribution(r, a, force);
                 let fraction =
                     r.command_fraction(self.base_next, a, force, self.supervisor.share_for(r, c));
                 self.supervisor.record(r, c, self.config.control_dt);

@@ -74,6 +74,8 @@ pub struct Supervisor {
     monitor: Monitor,
     /// The split monitor's second factor: the contribution's negative part (the releases).
     release: Monitor,
+    /// Whether the latched gate holds the residual back (`residual_gate_latch`).
+    latched: bool,
 }
 
 /// The harm monitor's state: the residual's recent contributions (the sensitivity model's
@@ -191,6 +193,37 @@ impl Supervisor {
         }
     }
 
+    /// Takes in a control period's force reading `force` (N) for the latched gate
+    /// (`residual_gate_latch`): it closes at a reading at or below the gate and opens again
+    /// above twice the gate.
+    #[inline]
+    pub fn gate(&mut self, residual: &super::config::Residual, force: f64) {
+        if residual.gate_latch && residual.gate > 0.0 {
+            if force <= residual.gate {
+                self.latched = true;
+            } else if force > 2.0 * residual.gate {
+                self.latched = false;
+            }
+        }
+    }
+
+    /// Whether the latched gate holds the residual back now.
+    #[inline]
+    pub fn latched(&self) -> bool {
+        self.latched
+    }
+
+    /// The contribution of the residual action `a` at force reading `force` at full share
+    /// ([`super::config::Residual::contribution`]), zero while the latched gate holds it back.
+    #[inline]
+    pub fn contribution(&self, residual: &super::config::Residual, a: f64, force: f64) -> f64 {
+        if self.latched {
+            0.0
+        } else {
+            residual.contribution(a, force)
+        }
+    }
+
     /// The running RMS of the measured tracking error (N).
     #[inline]
     pub fn rms(&self) -> f64 {
@@ -242,6 +275,9 @@ impl Supervisor {
         } else {
             1.0
         };
+        if self.latched {
+            return 0.0;
+        }
         let share = share * self.monitor_factor_for(residual, contribution);
         if residual.warmup > 0.0 {
             share * (self.elapsed() / residual.warmup).min(1.0)
@@ -325,11 +361,12 @@ impl ForceEnv {
     /// at full share into the supervisor's harm monitor.
     #[inline]
     pub(super) fn period_command_fraction(&mut self, a: f64) -> f64 {
-        let contribution = self
-            .config
-            .residual
-            .as_ref()
-            .map(|r| (r.contribution(a, self.info.force_measured), r));
+        let contribution = self.config.residual.as_ref().map(|r| {
+            (
+                self.supervisor.contribution(r, a, self.info.force_measured),
+                r,
+            )
+        });
         let share = contribution.map_or(0.0, |(c, r)| self.supervisor.share_for(r, c));
         let fraction = self.command_fraction_at(a, share);
         self.info.residual_share = share;
@@ -345,6 +382,7 @@ impl ForceEnv {
         if let Some(r) = self.config.residual.as_ref() {
             let measured = self.info.force_ref - self.info.force_measured;
             self.supervisor.update(r, measured, self.config.control_dt);
+            self.supervisor.gate(r, self.info.force_measured);
         }
     }
 
@@ -353,7 +391,7 @@ impl ForceEnv {
     #[inline]
     pub(super) fn residual_share_for(&self, a: f64) -> f64 {
         self.config.residual.as_ref().map_or(0.0, |r| {
-            let c = r.contribution(a, self.info.force_measured);
+            let c = self.supervisor.contribution(r, a, self.info.force_measured);
             self.supervisor.share_for(r, c)
         })
     }
@@ -394,5 +432,39 @@ impl ForceEnv {
     /// The base command the next control period will use (fraction of the rated speed).
     pub fn base_command(&self) -> f64 {
         self.base_next
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::config::Residual;
+    use super::Supervisor;
+
+    #[test]
+    fn the_latched_gate_holds_the_residual_back_from_the_gate_to_twice_the_gate() {
+        for latch in [false, true] {
+            let r = Residual {
+                scale: 1.0,
+                gate: 2.0,
+                gate_latch: latch,
+                ..Residual::default()
+            };
+            let mut s = Supervisor::new(Some(&r), 1e-3);
+            let mut open = Vec::new();
+            for force in [5.0, 2.0, 1.0, 3.9, 4.0, 4.05, 3.0, 2.05, 1.99, 5.0] {
+                s.gate(&r, force);
+                let c = s.contribution(&r, 0.5, force);
+                open.push(c != 0.0);
+                assert_eq!(s.latched(), latch && c == 0.0);
+                assert_eq!(s.share_for(&r, c) == 0.0, s.latched());
+            }
+            let judged_alone = [true, true, false, true, true, true, true, true, false, true];
+            let latched = [
+                true, false, false, false, false, true, true, true, false, true,
+            ];
+            assert_eq!(open, if latch { latched } else { judged_alone });
+            s.reset();
+            assert!(!s.latched());
+        }
     }
 }
