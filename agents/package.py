@@ -430,6 +430,8 @@ def _supervisor(deployment: dict[str, Any]) -> str:
     if "residual_monitor_rate" in deployment:
         split = "split " if deployment.get("residual_monitor_split") else ""
         parts.append(f"{split}harm monitor γ = {deployment['residual_monitor_rate']:g}/s")
+    if deployment.get("residual_gate_latch"):
+        parts.append("latched gate")
     return ", ".join(parts)
 
 
@@ -449,6 +451,11 @@ def _supervisor_effects(deployment: dict[str, Any]) -> str:
                 if deployment.get("residual_monitor_split")
                 else ""
             )
+        )
+    if deployment.get("residual_gate_latch"):
+        parts.append(
+            "after a reading at the gate the residual stays off until the base alone has taken "
+            "the cable back above twice the gate"
         )
     return ", and ".join(parts)
 

@@ -214,15 +214,19 @@ def test_write_records_the_choice_and_reexports(tmp_path, monkeypatch, capsys):
     record = json.loads((folder / supervise.RECORD).read_text())
     chosen = record["chosen"]
     labels = [c["label"] for c in record["candidates"]]
-    assert labels == [
-        "none",
-        "100 N, 1 s",
-        "split monitor 2/s",
-        "100 N, 1 s; split monitor 2/s",
-        "warm-up 0.5 s",
-        "100 N, 1 s; warm-up 0.5 s",
-        "warm-up 0.5 s; split monitor 2/s",
-        "100 N, 1 s; warm-up 0.5 s; split monitor 2/s",
+    # The agent has a gate, so every candidate after the agent as trained latches it.
+    assert labels == ["none"] + [
+        f"{label}; latched gate" if label else "latched gate"
+        for label in [
+            "",
+            "100 N, 1 s",
+            "split monitor 2/s",
+            "100 N, 1 s; split monitor 2/s",
+            "warm-up 0.5 s",
+            "100 N, 1 s; warm-up 0.5 s",
+            "warm-up 0.5 s; split monitor 2/s",
+            "100 N, 1 s; warm-up 0.5 s; split monitor 2/s",
+        ]
     ]
     assert TrainConfig.load(folder / "config.yml").deployment == chosen
     manifest = json.loads((folder / "export" / "manifest.json").read_text())

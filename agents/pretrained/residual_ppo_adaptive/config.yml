@@ -49,6 +49,7 @@ wall_time_s: 612.7
 timesteps: 3002368
 deployment:
   residual_error_floor: 0.5
-  residual_error_window: 3.0
+  residual_error_window: 1.0
+  residual_gate_latch: true
   residual_monitor_rate: 2.0
   residual_monitor_split: true

@@ -87,7 +87,7 @@ crate::options_table! {
         /// reading (`slack_force`, the gate's 2 N in the shipped agents) has been cancelling the
         /// low-frequency part of the residual as a disturbance; when a noisy reading near the
         /// gate restarts it, the residual's held release is free at once, and on a stiff spring
-        /// it slackens the cable within a few milliseconds. The latch leaves the base alone to
+        /// it slackens the cable within about 10 ms. The latch leaves the base alone to
         /// take the cable back up. It only holds the residual back, so an agent may be given
         /// it without retraining.
         gate_latch as "residual_gate_latch": bool = false, Bounds::NONE, "";
