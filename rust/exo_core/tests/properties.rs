@@ -389,3 +389,47 @@ proptest! {
         prop_assert_eq!(r.command_fraction(base, a, 10.0, s.share(&r)), base);
     }
 }
+
+proptest! {
+    /// The latched gate: off, it never latches; on, it holds the residual back (no share, no
+    /// contribution) from a reading at or below the gate until a reading above twice the gate,
+    /// whatever the floor and the monitor do, and a reset opens it.
+    #[test]
+    fn the_latched_gate_holds_the_residual_back_from_the_gate_to_twice_the_gate(
+        gate in 0.5f64..=5.0,
+        latch in any::<bool>(),
+        rate in prop_oneof![Just(0.0f64), 0.5f64..=5.0],
+        floor in prop_oneof![Just(0.0f64), 0.1f64..=2.0],
+        steps in proptest::collection::vec((0.0f64..=12.0, -1.0f64..=1.0), 1..400),
+    ) {
+        let dt = 1.0e-3;
+        let mut r = unclipped_residual(&[
+            ("residual_gate", gate),
+            ("residual_monitor_rate", rate),
+            ("residual_error_floor", floor),
+        ]);
+        r.gate_latch = latch;
+        let mut s = exo_core::env::Supervisor::new(Some(&r), dt);
+        let mut held = false;
+        for (force, a) in steps {
+            s.update(&r, 5.0 - force, dt);
+            s.gate(&r, force);
+            if force <= gate {
+                held = latch;
+            } else if force > 2.0 * gate {
+                held = false;
+            }
+            prop_assert_eq!(s.latched(), held);
+            let c = s.contribution(&r, a, force);
+            if held {
+                prop_assert_eq!(c, 0.0);
+                prop_assert_eq!(s.share_for(&r, a), 0.0);
+            } else {
+                prop_assert_eq!(c, r.contribution(a, force));
+            }
+            s.record(&r, c, dt);
+        }
+        s.reset();
+        prop_assert!(!s.latched());
+    }
+}
