@@ -1,8 +1,8 @@
 //! Options given by name: the dynamic [`Value`] a front end (Python's keyword arguments, a
-//! configuration file) hands the core, and the [`options_table!`] macro that declares a
-//! configuration struct once — field, type, default, allowed range, unit, doc — and generates
-//! the struct, its defaults, its validation, its construction from named values and the
-//! [`OptionSpec`] table that front ends read (`exo_env.env_specs()`).
+//! configuration file) hands the core, and the [`options_table!`](crate::options_table) macro
+//! that declares a configuration struct once — field, type, default, allowed range, unit, doc —
+//! and generates the struct, its defaults, its validation, its construction from named values
+//! and the [`OptionSpec`] table that front ends read (`exo_env.env_specs()`).
 //!
 //! Every conversion error names the option and what it allows; nothing is clipped.
 

@@ -131,7 +131,7 @@ plant_params! {
     /// Speed dependence of the sheath friction, β: while the cable slides at the motor-end
     /// speed v the capstan ratio is T_d/T_p = e^{−μΘ}/(1 + β|v|), that is μΘ + ln(1 + β|v|)
     /// (≈ μΘ + β|v|). 0 is the paper's speed-independent capstan law (assumption: the
-    /// tendon-sheath literature, the paper's refs [17], [18], reports friction loss rising with
+    /// tendon-sheath literature (the paper's refs 17 and 18) reports friction loss rising with
     /// speed, without a value for this rig; 0–2 s/m is a range to randomise over).
     friction_speed_coeff: 0.0, [0.0, 10.0], false, "s/m";
     /// Load rejection of the servo's velocity loop, λ: its feedback gains relative to the I-P

@@ -59,11 +59,12 @@ impl Shadow {
     }
 }
 
-/// The supervisor of `residual_error_floor`, `residual_warmup` and `residual_monitor_rate`:
-/// the running mean square of the measured tracking error, the time since the episode's start
-/// and the harm monitor's state, from which the residual's share of its action follows
+/// The supervisor of `residual_error_floor`, `residual_warmup`, `residual_monitor_rate` and
+/// `residual_gate_latch`: the running mean square of the measured tracking error, the time since
+/// the episode's start, the harm monitor's state and the latch, from which the residual's share
+/// of its action follows
 /// ([`super::config::Residual::error_floor`], [`super::config::Residual::warmup`],
-/// [`super::config::Residual::monitor_rate`]).
+/// [`super::config::Residual::monitor_rate`], [`super::config::Residual::gate_latch`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Supervisor {
     mean_square: f64,
@@ -266,18 +267,18 @@ impl Supervisor {
     /// ([`super::config::Residual::contribution`]): `clamp(ē/e₀ − 1, 0, 1)` (1 without a
     /// floor), times `min(1, t/T_w)` during the warm-up (`t` the time since the episode's
     /// start), times the harm monitor's factor for the contribution's sign
-    /// ([`Self::monitor_factor_for`]).
+    /// ([`Self::monitor_factor_for`]); zero while the latched gate holds the residual back.
     #[inline]
     pub fn share_for(&self, residual: &super::config::Residual, contribution: f64) -> f64 {
+        if self.latched {
+            return 0.0;
+        }
         let floor = residual.error_floor;
         let share = if floor > 0.0 {
             (self.rms() / floor - 1.0).clamp(0.0, 1.0)
         } else {
             1.0
         };
-        if self.latched {
-            return 0.0;
-        }
         let share = share * self.monitor_factor_for(residual, contribution);
         if residual.warmup > 0.0 {
             share * (self.elapsed() / residual.warmup).min(1.0)
