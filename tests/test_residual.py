@@ -315,6 +315,8 @@ def test_the_latched_gate_keeps_the_residual_off_until_the_reading_is_back_above
     assert np.all(share[np.flatnonzero(force[:-1] > 20.0) + 1] > 0.0)
     with pytest.raises((TypeError, ValueError), match="residual_gate_latch"):
         BowdenForceResidualEnv(residual_gate_latch=0.5)
+    with pytest.raises(ValueError, match=r"residual_gate_latch.*needs residual_gate > 0"):
+        BowdenForceResidualEnv(residual_gate_latch=True)
 
 
 def test_options_and_errors():

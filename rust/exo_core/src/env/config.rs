@@ -365,6 +365,13 @@ impl EnvConfig {
         }
         if let Some(r) = &self.residual {
             preset::build(&r.base, self.control_dt, &r.settings.0)?;
+            if r.gate_latch && r.gate <= 0.0 {
+                return Err(Error::invalid(
+                    "residual_gate_latch",
+                    "latches the gate, so it needs residual_gate > 0 (N); residual_gate is 0, \
+                     no gate",
+                ));
+            }
         }
         self.params.validate()?;
         self.randomization.check_feasible(&self.params)?;
