@@ -390,6 +390,14 @@ CASES = [
         r"residual_scale = 5 is out of range: allowed 0 <= residual_scale <= 2",
     ),
     Case(
+        "residual-latch-no-gate",
+        "configuration",
+        "BowdenForceResidual-v0, residual_gate_latch=True without a gate",
+        lambda: gym.make("exo_env/BowdenForceResidual-v0", residual_gate_latch=True),
+        ValueError,
+        r"residual_gate_latch: latches the gate, so it needs residual_gate > 0",
+    ),
+    Case(
         "num-envs-zero",
         "configuration",
         "BowdenForceVectorEnv(num_envs=0)",
