@@ -233,6 +233,13 @@ impl PlantParams {
         Ok(())
     }
 
+    /// Whether the plant needs the lockstep kernel's extended build: friction that depends on
+    /// speed (`friction_speed_coeff` > 0) or a servo feedforward (`loop_rejection` ≠ 1).
+    #[inline]
+    pub fn extended_kernel(&self) -> bool {
+        self.friction_speed_coeff > 0.0 || self.loop_rejection != 1.0
+    }
+
     /// Checks every field against its range, then the constraints between fields.
     pub fn validate(&self) -> Result<()> {
         for index in 0..N_PARAMS {

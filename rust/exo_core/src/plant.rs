@@ -82,7 +82,7 @@ impl Plant {
             .reset(delay_samples(params.loop_delay, dt), 0.0);
         self.force_sensor.reset(params, dt);
         self.lever = params.sheave_radius / params.gear_ratio;
-        self.extended = params.friction_speed_coeff > 0.0 || params.loop_rejection != 1.0;
+        self.extended = params.extended_kernel();
         self.step_constants = ServoStep::new(&self.gains, self.lever, dt);
         self.mu_theta = f64::NAN;
         self.set_mu_theta(params.mu_theta);
@@ -231,7 +231,7 @@ impl Plant {
     pub fn run(&mut self, u: f64, steps: u32) {
         // (The parameters rather than `self.extended`: callgrind counts a few instructions a
         // call fewer in this path.)
-        let extended = self.params.friction_speed_coeff > 0.0 || self.params.loop_rejection != 1.0;
+        let extended = self.params.extended_kernel();
         run_lanes::<1>(&mut [Some(self)], &[u], steps, extended);
     }
 

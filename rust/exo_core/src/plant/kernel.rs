@@ -77,7 +77,7 @@ macro_rules! kernel_for {
             }
 
             #[target_feature(enable = $feature)]
-            unsafe fn speed<const L: usize>(
+            unsafe fn extended_build<const L: usize>(
                 plants: &mut [Option<&mut Plant>; L],
                 commands: &[f64; L],
                 steps: u32,
@@ -88,7 +88,7 @@ macro_rules! kernel_for {
             // SAFETY: the processor has the feature (the caller's contract).
             unsafe {
                 if extended {
-                    speed(plants, commands, steps)
+                    extended_build(plants, commands, steps)
                 } else {
                     constant(plants, commands, steps)
                 }
