@@ -23,7 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from exo_bench.metrics import episode_metrics
+from exo_bench.metrics import episodes_metrics
 from exo_env.options import did_you_mean
 from exo_env.seeds import TEST_SEED
 
@@ -389,13 +389,17 @@ def run_policy(
     dt = float(venv.dt)
     rows = []
     traces = {}
+    # Each episode's signals as a contiguous row (a column of the record is strided): the
+    # metrics are the same to the bit, and cheaper on contiguous arrays.
+    ref, force, command = (np.ascontiguousarray(x.T) for x in (ref, force, command))
+    lengths = [int(m) for m in length]
+    signals = [[x[i, :m] for i, m in enumerate(lengths)] for x in (ref, force, command)]
+    periods = [
+        params[i]["gait_period"] if c.reference in GAIT_REFERENCES else None
+        for i, c in enumerate(conditions)
+    ]
+    metrics = episodes_metrics(*signals, dt, periods)
     for i, c in enumerate(conditions):
-        m = int(length[i])
-        period = params[i]["gait_period"] if c.reference in GAIT_REFERENCES else None
-        # One episode's signals as contiguous copies (a column of the record is strided):
-        # the metrics are the same to the bit, and cheaper on contiguous arrays.
-        ref_i, force_i, command_i = (np.ascontiguousarray(x[:m, i]) for x in (ref, force, command))
-        metrics = episode_metrics(ref_i, force_i, command_i, dt, period)
         rows.append(
             {
                 "policy": policy.label,
@@ -406,14 +410,15 @@ def run_policy(
                 "spring_stiffness": params[i]["spring_stiffness"],
                 "seed": c.seed,
                 "ood": c.ood,
-                "steps": m,
+                "steps": lengths[i],
                 "terminated": bool(terminated_any[i]),
-                **metrics,
+                **metrics[i],
             }
         )
         if i in keep_traces:
+            ref_i, force_i, command_i = (x[i].copy() for x in signals)
             traces[i] = Trace(
-                time=dt * np.arange(1, m + 1), ref=ref_i, force=force_i, command=command_i
+                time=dt * np.arange(1, lengths[i] + 1), ref=ref_i, force=force_i, command=command_i
             )
     return PolicyResult(rows, traces, time.perf_counter() - start, steps * n)
 

@@ -53,40 +53,64 @@ def phase_lag(ref: np.ndarray, force: np.ndarray, dt: float, max_lag: float = MA
     by it (over the overlap of the two), searched over ``[-max_lag, max_lag]`` and refined
     between samples by a parabola through the peak and its neighbours. Positive: the force lags.
     The benchmark's ``lag_ms``; :func:`window_lag` is the paper's lag over a fixed window.
+    :func:`phase_lags` computes it for many episodes at once, to the bit the same.
     """
-    from scipy import signal
-
     r = np.asarray(ref, np.float64)
     f = np.asarray(force, np.float64)
-    n = len(r)
+    return float(phase_lags(r[np.newaxis], f[np.newaxis], dt, max_lag)[0])
+
+
+def phase_lags(
+    ref: np.ndarray, force: np.ndarray, dt: float, max_lag: float = MAX_LAG
+) -> np.ndarray:
+    """:func:`phase_lag` of each row of ``ref`` and ``force`` (episodes × samples, one length),
+    with one batched FFT: each row's lag is the one the episode alone gives, to the bit."""
+    from scipy import fft
+
+    r = np.ascontiguousarray(ref, np.float64)
+    f = np.ascontiguousarray(force, np.float64)
+    if r.ndim != 2 or r.shape != f.shape:
+        raise ValueError(
+            f"phase_lags: ref and force must be arrays of the same shape (episodes × samples), "
+            f"got {r.shape} and {f.shape}"
+        )
+    n = r.shape[1]
     k_max = min(int(round(max_lag / dt)), n - 2)
     lags = np.arange(-k_max, k_max + 1)
-    # Σ f[i + k] r[i] over the overlap, for every lag k, by FFT.
-    full = signal.correlate(f, r, mode="full", method="fft")
-    cross = full[lags + n - 1]
+    # Σ f[i + k] r[i] over the overlap, for every lag k, by FFT: scipy.signal.correlate's
+    # "full" FFT correlation (the reversed reference, the next fast real length), row by row.
+    size = 2 * n - 1
+    fast = fft.next_fast_len(size, True)
+    spectrum = fft.rfft(f, fast, axis=-1) * fft.rfft(r[:, ::-1], fast, axis=-1)
+    full = fft.irfft(spectrum, fast, axis=-1)[:, :size]
+    cross = full[:, lags + n - 1]
     # Overlap of lag k: f[k:n] with r[0:n-k] (k ≥ 0), f[0:n+k] with r[-k:n] (k < 0).
     f_lo, f_hi = np.maximum(lags, 0), n + np.minimum(lags, 0)
     r_lo, r_hi = np.maximum(-lags, 0), n - np.maximum(lags, 0)
     m = (n - np.abs(lags)).astype(np.float64)
+    zero = np.zeros((len(r), 1))
 
     def sums(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c1 = np.concatenate(([0.0], np.cumsum(x)))
-        c2 = np.concatenate(([0.0], np.cumsum(x * x)))
-        return c1[hi] - c1[lo], c2[hi] - c2[lo]
+        c1 = np.concatenate((zero, np.cumsum(x, axis=1)), axis=1)
+        c2 = np.concatenate((zero, np.cumsum(x * x, axis=1)), axis=1)
+        return c1[:, hi] - c1[:, lo], c2[:, hi] - c2[:, lo]
 
     sf, sff = sums(f, f_lo, f_hi)
     sr, srr = sums(r, r_lo, r_hi)
     cov = cross - sf * sr / m
     var = np.maximum(sff - sf * sf / m, 0.0) * np.maximum(srr - sr * sr / m, 0.0)
     rho = np.where(var > 0.0, cov / np.sqrt(np.where(var > 0.0, var, 1.0)), -np.inf)
-    i = int(np.argmax(rho))
-    shift = 0.0
-    if 0 < i < len(rho) - 1 and np.isfinite(rho[i - 1 : i + 2]).all():
-        a, b, c = rho[i - 1], rho[i], rho[i + 1]
-        denom = a - 2.0 * b + c
-        if denom < 0.0:
-            shift = 0.5 * (a - c) / denom
-    return float((lags[i] + shift) * dt)
+    out = np.empty(len(r))
+    for row, rho_row in enumerate(rho):
+        i = int(np.argmax(rho_row))
+        shift = 0.0
+        if 0 < i < len(rho_row) - 1 and np.isfinite(rho_row[i - 1 : i + 2]).all():
+            a, b, c = rho_row[i - 1], rho_row[i], rho_row[i + 1]
+            denom = a - 2.0 * b + c
+            if denom < 0.0:
+                shift = 0.5 * (a - c) / denom
+        out[row] = float((lags[i] + shift) * dt)
+    return out
 
 
 def window_lag(
@@ -198,14 +222,46 @@ def episode_metrics(
     period: float | None = None,
 ) -> dict[str, float]:
     """Every metric of one episode."""
-    out = {
-        "rmse": rmse(ref, force),
-        "nrmse": normalised_rmse(ref, force),
-        "max_error": max_abs_error(ref, force),
-        "lag_ms": 1e3 * phase_lag(ref, force, dt),
-    }
-    out.update(peak_responses(ref, force, dt, period))
-    out.update(command_effort(command))
+    return episodes_metrics([ref], [force], [command], dt, [period])[0]
+
+
+def episodes_metrics(
+    refs: Sequence[np.ndarray],
+    forces: Sequence[np.ndarray],
+    commands: Sequence[np.ndarray],
+    dt: float,
+    periods: Sequence[float | None],
+) -> list[dict[str, float]]:
+    """:func:`episode_metrics` of each episode (the k-th of each sequence), the lags of the
+    episodes of one length in one batch (:func:`phase_lags`): the same figures, to the bit."""
+    count = len(refs)
+    if not len(forces) == len(commands) == len(periods) == count:
+        raise ValueError(
+            "episodes_metrics: refs, forces, commands and periods must be of one length, got "
+            f"{count}, {len(forces)}, {len(commands)} and {len(periods)}"
+        )
+    lags = np.empty(count)
+    by_length: dict[int, list[int]] = {}
+    for k, r in enumerate(refs):
+        by_length.setdefault(len(r), []).append(k)
+    for members in by_length.values():
+        lags[members] = phase_lags(
+            np.array([refs[k] for k in members], np.float64),
+            np.array([forces[k] for k in members], np.float64),
+            dt,
+        )
+    out = []
+    for k in range(count):
+        ref, force = refs[k], forces[k]
+        metrics = {
+            "rmse": rmse(ref, force),
+            "nrmse": normalised_rmse(ref, force),
+            "max_error": max_abs_error(ref, force),
+            "lag_ms": 1e3 * float(lags[k]),
+        }
+        metrics.update(peak_responses(ref, force, dt, periods[k]))
+        metrics.update(command_effort(commands[k]))
+        out.append(metrics)
     return out
 
 

@@ -81,15 +81,17 @@ def paired(
     episodes of the held-out set) and the difference relative to the reference's mean (%).
     """
     ref = {(_grid_key(r), r["seed"]): r[metric] for r in reference}
+    by_seed: dict[int, float] = {}  # a held-out episode is matched by seed, to the first
+    for x in reference:
+        by_seed.setdefault(x["seed"], x[metric])
     diffs: dict[int, list[float]] = defaultdict(list)
     base: list[float] = []
     for r in rows:
         key = (_grid_key(r), r["seed"]) if r["group"] == "grid" else (None, r["seed"])
         if r["group"] == "heldout":
-            match = [x for x in reference if x["seed"] == r["seed"]]
-            if not match:
+            if r["seed"] not in by_seed:
                 continue
-            other = match[0][metric]
+            other = by_seed[r["seed"]]
         else:
             if key not in ref:
                 continue
@@ -109,7 +111,10 @@ class Results:
 
     def __init__(self, rows: Sequence[dict[str, Any]], reference_label: str | None) -> None:
         self.rows = list(rows)
-        self.policies = list(dict.fromkeys(r["policy"] for r in self.rows))
+        self._by_policy: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for r in self.rows:
+            self._by_policy[r["policy"]].append(r)
+        self.policies = list(self._by_policy)
         self.reference_label = reference_label if reference_label in self.policies else None
         self.best_label = self.best_deployable()
 
@@ -129,13 +134,10 @@ class Results:
         return min(scores, key=scores.get) if scores else None
 
     def select(self, policy: str | None = None, **where: Any) -> list[dict[str, Any]]:
-        out = []
-        for r in self.rows:
-            if policy is not None and r["policy"] != policy:
-                continue
-            if all(r[k] == v for k, v in where.items()):
-                out.append(r)
-        return out
+        """The rows of ``policy`` (every policy's with ``None``) whose entries equal ``where``'s,
+        in run order."""
+        rows = self.rows if policy is None else self._by_policy.get(policy, [])
+        return [r for r in rows if all(r[k] == v for k, v in where.items())]
 
     def values(self, key: str, **where: Any) -> list[Any]:
         return list(dict.fromkeys(r[key] for r in self.select(**where)))

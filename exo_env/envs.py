@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import inspect
 from array import array
@@ -190,7 +191,14 @@ class BowdenForceEnv(gym.Env[np.ndarray, np.ndarray]):
     @classmethod
     def default_keywords(cls) -> dict[str, Any]:
         """Every keyword of this environment at its default."""
-        return {s["name"]: s["default"] for s in _core.env_specs() if s["group"] in cls._GROUPS}
+        # From the specs read once; the container defaults copied, so that no caller shares them.
+        return {
+            s["name"]: copy.deepcopy(s["default"])
+            if isinstance(s["default"], (list, dict))
+            else s["default"]
+            for s in ENV_SPECS
+            if s["group"] in cls._GROUPS
+        }
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

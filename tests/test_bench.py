@@ -51,6 +51,37 @@ def test_lag_is_found_between_samples():
     assert m.phase_lag(ref, force, DT) == pytest.approx(0.0305, abs=2e-4)
 
 
+def test_batched_metrics_are_each_episodes_own_to_the_bit():
+    # Episodes of three lengths in one call: each row's figures are those it gives alone, and
+    # the lag agrees with a direct (non-FFT) cross-correlation's.
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 6, DT)
+    refs, forces, commands, periods = [], [], [], []
+    for k, n in enumerate((2000, 3000, 2000, 3000, 2500, 2000)):
+        ref = 5.0 + 40.0 * np.sin(2 * np.pi * (1.0 + 0.2 * k) * t[:n]) ** 2
+        delay = rng.uniform(0.0, 0.08)
+        refs.append(ref)
+        forces.append(np.interp(t[:n] - delay, t[:n], ref) + rng.normal(0.0, 0.5, n))
+        commands.append(rng.normal(size=n))
+        periods.append(None if k % 2 else 1.0)
+    batch = m.episodes_metrics(refs, forces, commands, DT, periods)
+    for k in range(len(refs)):
+        assert batch[k] == m.episode_metrics(refs[k], forces[k], commands[k], DT, periods[k])
+        n = len(refs[k])
+        lags = np.arange(-200, 201)
+        rho = [
+            np.corrcoef(forces[k][max(j, 0) : n + min(j, 0)], refs[k][max(-j, 0) : n - max(j, 0)])[
+                0, 1
+            ]
+            for j in lags
+        ]
+        assert batch[k]["lag_ms"] == pytest.approx(lags[int(np.argmax(rho))], abs=1.0)
+    with pytest.raises(ValueError, match="refs, forces, commands and periods"):
+        m.episodes_metrics(refs, forces[:2], commands, DT, periods)
+    with pytest.raises(ValueError, match="same shape"):
+        m.phase_lags(np.zeros((2, 10)), np.zeros((3, 10)), DT)
+
+
 def test_peak_ratios_per_peak_of_the_cycle_and_overshoot():
     t = np.arange(0, 3, DT)
     ref = gait(t)
