@@ -25,6 +25,8 @@ PEAK_WINDOW = 0.1
 PEAK_PROMINENCE = 0.2
 #: Largest lag the cross-correlation of :func:`phase_lag` searches (s).
 MAX_LAG = 0.2
+#: Episodes per batched FFT of :func:`episodes_metrics`.
+LAG_CHUNK = 256
 #: Shifts :func:`window_lag` searches (s): the paper's range.
 WINDOW_LAGS = (-0.05, 0.3)
 
@@ -244,12 +246,15 @@ def episodes_metrics(
     by_length: dict[int, list[int]] = {}
     for k, r in enumerate(refs):
         by_length.setdefault(len(r), []).append(k)
-    for members in by_length.values():
-        lags[members] = phase_lags(
-            np.array([refs[k] for k in members], np.float64),
-            np.array([forces[k] for k in members], np.float64),
-            dt,
-        )
+    for same_length in by_length.values():
+        # In chunks, so that the spectra stay a few tens of MB at any batch size.
+        for at in range(0, len(same_length), LAG_CHUNK):
+            members = same_length[at : at + LAG_CHUNK]
+            lags[members] = phase_lags(
+                np.array([refs[k] for k in members], np.float64),
+                np.array([forces[k] for k in members], np.float64),
+                dt,
+            )
     out = []
     for k in range(count):
         ref, force = refs[k], forces[k]

@@ -51,9 +51,10 @@ def test_lag_is_found_between_samples():
     assert m.phase_lag(ref, force, DT) == pytest.approx(0.0305, abs=2e-4)
 
 
-def test_batched_metrics_are_each_episodes_own_to_the_bit():
-    # Episodes of three lengths in one call: each row's figures are those it gives alone, and
-    # the lag agrees with a direct (non-FFT) cross-correlation's.
+def test_batched_metrics_are_each_episodes_own_to_the_bit(monkeypatch):
+    # Episodes of three lengths in one call, in one batch per length and in batches of two:
+    # each row's figures are those it gives alone, and the lag agrees with a direct (non-FFT)
+    # cross-correlation's.
     rng = np.random.default_rng(5)
     t = np.arange(0, 6, DT)
     refs, forces, commands, periods = [], [], [], []
@@ -65,6 +66,8 @@ def test_batched_metrics_are_each_episodes_own_to_the_bit():
         commands.append(rng.normal(size=n))
         periods.append(None if k % 2 else 1.0)
     batch = m.episodes_metrics(refs, forces, commands, DT, periods)
+    monkeypatch.setattr(m, "LAG_CHUNK", 2)
+    assert m.episodes_metrics(refs, forces, commands, DT, periods) == batch
     for k in range(len(refs)):
         assert batch[k] == m.episode_metrics(refs[k], forces[k], commands[k], DT, periods[k])
         n = len(refs[k])
