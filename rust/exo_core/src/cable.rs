@@ -24,6 +24,19 @@
 //! Where the friction rises with the sliding speed (`friction_speed_coeff` β > 0), the capstan
 //! factors are those of [`speed_capstan_factors`] at the motor-end cable speed at the start of
 //! each physics step; the solve is the same, with those factors.
+//!
+//! Where the sheath drags the sliding cable viscously (`friction_viscous` c_v > 0), the node
+//! balance gains the drag of its backward-Euler speed over the physics step Δt,
+//!
+//! ```text
+//! T_p − T_d − F_f − (c_v / Δt)(x − x_prev) = 0      x_prev the node's position at the step's start
+//! ```
+//!
+//! a term linear in `x`, so the law stays piecewise linear, the residual stays continuous and
+//! strictly decreasing, and the root stays exact and unique (its bracket widened to hold
+//! `x_prev`). The implicit drag dissipates (c_v/Δt)(Δx)² ≥ 0 in every step at any c_v and Δt:
+//! unconditionally stable and passive. Only the extended solve (`V`) reads it; at c_v = 0 that
+//! solve is the plain one to the bit.
 
 /// The capstan factors `(c⁺, c⁻)` of a sheath whose friction rises with the sliding speed, from
 /// the factor at rest `c_plus` = e^{μΘ} − 1, the coefficient `beta` = β (s/m) and the cable's
@@ -93,6 +106,11 @@ pub(crate) struct Law {
     pub inv_sigma0: f64,
     pub c_plus: f64,
     pub c_minus: f64,
+    /// The sheath's viscous drag over the physics step, c_v / Δt (N/m): the drag on the node
+    /// is `viscous · (x − x_prev)`, its backward-Euler speed. Read only by the extended solve.
+    pub viscous: f64,
+    /// The node's position at the start of the step (m).
+    pub x_prev: f64,
 }
 
 /// The state a solve changes.
@@ -148,8 +166,11 @@ pub(crate) struct Eval {
 }
 
 impl Law {
+    /// The law at node position `x`; with `V` (the extended solve) the sheath's viscous drag is
+    /// part of it. At zero drag the extended evaluation is the plain one to the bit: the drag
+    /// enters as `− 0.0` and `+ 0.0` on sums that are never −0.
     #[inline(always)]
-    fn eval(&self, w: f64, a: f64, x: f64) -> Eval {
+    fn eval<const V: bool>(&self, w: f64, a: f64, x: f64) -> Eval {
         let taut_motor = a > x;
         let taut_distal = x > 0.0;
         let tp = if taut_motor { self.k1 * (a - x) } else { 0.0 };
@@ -182,11 +203,28 @@ impl Law {
         } else {
             0.0
         };
+        let (drag, drag_slope) = if V && self.viscous > 0.0 {
+            (self.viscous * (x - self.x_prev), self.viscous)
+        } else {
+            (0.0, 0.0)
+        };
         Eval {
-            residual: tp - td - friction,
-            slope: dtp - dtd - dfriction,
+            residual: if V {
+                tp - td - friction - drag
+            } else {
+                tp - td - friction
+            },
+            slope: if V {
+                dtp - dtd - dfriction - drag_slope
+            } else {
+                dtp - dtd - dfriction
+            },
             friction,
-            far_slope: dtd + dfriction,
+            far_slope: if V {
+                dtd + dfriction + drag_slope
+            } else {
+                dtd + dfriction
+            },
             tension_motor: tp,
             tension_distal: td,
             branch: f64::from(u8::from(taut_motor))
@@ -199,11 +237,21 @@ impl Law {
     /// The first trial of a solve for motor-end position `a`: the root predicted from the last
     /// solution's branch, exact when the branch has not changed. Branch-free.
     #[inline(always)]
-    pub fn predict(&self, n: &Node, a: f64) -> Trial {
+    pub fn predict<const V: bool>(&self, n: &Node, a: f64) -> Trial {
         // The root lies in [min(a, 0), max(a, 0)]: r ≥ 0 at the left end (no distal tension),
-        // r ≤ 0 at the right end (no motor-side tension).
-        let lo = a.min(0.0);
-        let hi = a.max(0.0);
+        // r ≤ 0 at the right end (no motor-side tension). With a viscous drag, the node's
+        // position at the start of the step joins the ends (the drag pushes back towards it).
+        let drag = V && self.viscous > 0.0;
+        let lo = if drag {
+            a.min(0.0).min(self.x_prev)
+        } else {
+            a.min(0.0)
+        };
+        let hi = if drag {
+            a.max(0.0).max(self.x_prev)
+        } else {
+            a.max(0.0)
+        };
         let tol = 1e-12 * (self.k1 * a.abs() + 1.0);
         let x = crate::clamp(n.x + n.node_gain * (a - n.last_a), lo, hi);
         Trial {
@@ -211,14 +259,14 @@ impl Law {
             hi,
             tol,
             x,
-            e: self.eval(n.w, a, x),
+            e: self.eval::<V>(n.w, a, x),
         }
     }
 
     /// Iterates a trial that [`Law::predict`] did not settle to the root: safeguarded Newton,
     /// exact within a piece of the law, with bisection when a step leaves the bracket.
     #[inline(never)]
-    pub fn refine(&self, n: &Node, a: f64, mut t: Trial) -> Trial {
+    pub fn refine<const V: bool>(&self, n: &Node, a: f64, mut t: Trial) -> Trial {
         let mut iterations = 0;
         while !t.converged() && iterations < 100 {
             iterations += 1;
@@ -237,7 +285,7 @@ impl Law {
             } else {
                 0.5 * (t.lo + t.hi)
             };
-            t.e = self.eval(n.w, a, t.x);
+            t.e = self.eval::<V>(n.w, a, t.x);
             if t.hi - t.lo <= f64::EPSILON * (t.hi.abs() + t.lo.abs() + 1e-12) {
                 break;
             }
@@ -360,9 +408,9 @@ impl Cable {
     pub fn solve_with(&mut self, a: f64, c_plus: f64, c_minus: f64) {
         let law = self.law(c_plus, c_minus);
         let node = self.node();
-        let mut trial = law.predict(&node, a);
+        let mut trial = law.predict::<false>(&node, a);
         if !trial.converged() {
-            trial = law.refine(&node, a, trial);
+            trial = law.refine::<false>(&node, a, trial);
         }
         self.set_node(&law.settle(&node, a, &trial));
     }
@@ -377,6 +425,8 @@ impl Cable {
             inv_sigma0: self.inv_sigma0,
             c_plus,
             c_minus,
+            viscous: 0.0,
+            x_prev: self.x,
         }
     }
 

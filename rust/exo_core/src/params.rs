@@ -139,6 +139,11 @@ plant_params! {
     /// response Eq. (27) (model.md 2). 1 is the I-P loop (assumption: the paper identifies the
     /// loop at no load only, which cannot see λ).
     loop_rejection: 1.0, [0.05, 50.0], false, "-";
+    /// Viscous drag of the sheath on the sliding cable, c_v: a force c_v·ẋ against the friction
+    /// node's speed, independent of the tension (a lubricated sheath's viscous term, as in the
+    /// LuGre law's σ₂; the paper's refs 17 and 18 report loss rising with speed). 0 is the
+    /// paper's pure capstan law (assumption: no value for this rig).
+    friction_viscous: 0.0, [0.0, 5000.0], false, "N*s/m";
 }
 
 /// Number of parameters.
@@ -234,10 +239,11 @@ impl PlantParams {
     }
 
     /// Whether the plant needs the lockstep kernel's extended build: friction that depends on
-    /// speed (`friction_speed_coeff` > 0) or a servo feedforward (`loop_rejection` ≠ 1).
+    /// speed (`friction_speed_coeff` > 0 or `friction_viscous` > 0) or a servo feedforward
+    /// (`loop_rejection` ≠ 1).
     #[inline]
     pub fn extended_kernel(&self) -> bool {
-        self.friction_speed_coeff > 0.0 || self.loop_rejection != 1.0
+        self.friction_speed_coeff > 0.0 || self.friction_viscous > 0.0 || self.loop_rejection != 1.0
     }
 
     /// Checks every field against its range, then the constraints between fields.

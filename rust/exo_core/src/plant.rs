@@ -165,10 +165,13 @@ impl Plant {
         }
     }
 
-    /// The friction law of the next physics step, at the cable's speed now.
+    /// The friction law of the next physics step, at the cable's speed now, with the sheath's
+    /// viscous drag over the step from the node's position now.
     pub(crate) fn friction_law(&self) -> Law {
         let (c_plus, c_minus) = self.capstan_factors(self.lever * self.servo.speed);
-        self.cable.law(c_plus, c_minus)
+        let mut law = self.cable.law(c_plus, c_minus);
+        law.viscous = self.params.friction_viscous / self.dt;
+        law
     }
 
     /// Cable travel at the motor end, x_p = r_m θ_out (m).

@@ -215,6 +215,7 @@ fn stress_episode(seed: u64, episode_seconds: f64) -> StressReport {
         config.params = validated_space_params(&u);
         if !speed_dependent {
             config.params.friction_speed_coeff = 0.0;
+            config.params.friction_viscous = 0.0;
         }
         config.physics_substeps = substeps;
         config.episode_seconds = Some(episode_seconds);

@@ -18,6 +18,7 @@ fn params_strategy() -> impl Strategy<Value = PlantParams> {
             let mut p = validated_space_params(&u);
             if !speed_dependent {
                 p.friction_speed_coeff = 0.0;
+                p.friction_viscous = 0.0;
             }
             p.validate().unwrap();
             p

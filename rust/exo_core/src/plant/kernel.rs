@@ -150,7 +150,16 @@ lanes_of!(ServoStepLanes of ServoStep {
     feedforward: f64,
     damping: f64,
 });
-lanes_of!(LawLanes of Law { k1: f64, k2: f64, sigma0: f64, inv_sigma0: f64, c_plus: f64, c_minus: f64 });
+lanes_of!(LawLanes of Law {
+    k1: f64,
+    k2: f64,
+    sigma0: f64,
+    inv_sigma0: f64,
+    c_plus: f64,
+    c_minus: f64,
+    viscous: f64,
+    x_prev: f64,
+});
 lanes_of!(NodeLanes of Node {
     x: f64,
     w: f64,
@@ -193,7 +202,9 @@ struct Lanes<const L: usize> {
 impl<const L: usize> Lanes<L> {
     fn load(&mut self, i: usize, p: &Plant) {
         self.constants.set(i, &p.step_constants);
-        self.law.set(i, &p.cable.law(p.c_plus, p.c_minus));
+        let mut law = p.cable.law(p.c_plus, p.c_minus);
+        law.viscous = p.params.friction_viscous / p.dt;
+        self.law.set(i, &law);
         self.slack[i] = p.params.slack;
         self.servo.set(i, &p.servo);
         self.node.set(i, &p.cable.node());
@@ -273,6 +284,10 @@ impl<const L: usize> Lanes<L> {
                 self.law.get(i)
             };
             let before = self.node.get(i);
+            let law = Law {
+                x_prev: before.x,
+                ..law
+            };
             let servo = self.servo.get(i);
             let x_before = c.lever * servo.angle;
             let servo =
@@ -280,7 +295,7 @@ impl<const L: usize> Lanes<L> {
             self.servo.set(i, &servo);
             let x = c.lever * servo.angle;
             let a = x - self.slack[i];
-            let trial = law.predict(&before, a);
+            let trial = law.predict::<EXTENDED>(&before, a);
             let done = trial.converged();
             let after = law.settle(&before, a, &trial);
             let work = self.work.get(i).add(&before, &after, x - x_before, law.k1);
@@ -299,8 +314,10 @@ impl<const L: usize> Lanes<L> {
                         (law.c_plus, law.c_minus) = factors[i];
                     }
                     let before = self.node.get(i);
+                    law.x_prev = before.x;
                     let (a, dx) = moves[i];
-                    let trial = law.refine(&before, a, law.predict(&before, a));
+                    let trial =
+                        law.refine::<EXTENDED>(&before, a, law.predict::<EXTENDED>(&before, a));
                     let after = law.settle(&before, a, &trial);
                     let work = self.work.get(i).add(&before, &after, dx, law.k1);
                     self.node.set(i, &after);

@@ -147,11 +147,18 @@ fn params_strategy() -> impl Strategy<Value = PlantParams> {
             .prop_map(|u| validated_space_params(&u)),
         // The training ranges (friction that does not depend on speed) ...
         any::<u64>().prop_map(training),
-        // ... and with friction that does, over a randomised rig's range.
-        (any::<u64>(), 0.0f64..=2.0).prop_map(|(seed, beta)| PlantParams {
-            friction_speed_coeff: beta,
-            ..training(seed)
-        }),
+        // ... and with friction that does, over a randomised rig's range: the capstan factor's
+        // speed dependence, the sheath's viscous drag, or both.
+        (
+            any::<u64>(),
+            0.0f64..=2.0,
+            prop_oneof![Just(0.0), 0.0f64..=1000.0]
+        )
+            .prop_map(|(seed, beta, viscous)| PlantParams {
+                friction_speed_coeff: beta,
+                friction_viscous: viscous,
+                ..training(seed)
+            }),
     ]
 }
 
@@ -304,6 +311,7 @@ fn case_strategy() -> impl Strategy<Value = Case> {
                 if constant {
                     for pc in &mut plants {
                         pc.params.friction_speed_coeff = 0.0;
+                        pc.params.friction_viscous = 0.0;
                     }
                 }
                 Case {
@@ -441,7 +449,8 @@ impl Coverage {
         plant.reference_step(u);
         let after = plant.cable.node();
         self.steps += 1;
-        self.missed_predictions += u64::from(!law.predict(&before, after.last_a).converged());
+        self.missed_predictions +=
+            u64::from(!law.predict::<true>(&before, after.last_a).converged());
         let taut = |n: &Node| n.tension_motor > 0.0;
         self.tautened += u64::from(!taut(&before) && taut(&after));
         self.slackened += u64::from(taut(&before) && !taut(&after));
@@ -454,7 +463,9 @@ impl Coverage {
         }
         self.torque_limited += u64::from(plant.servo.torque.abs() >= plant.gains.torque_max);
         self.speed_limited += u64::from(plant.delayed_command.abs() > plant.params.speed_max);
-        self.speed_dependent += u64::from(plant.params.friction_speed_coeff > 0.0);
+        self.speed_dependent += u64::from(
+            plant.params.friction_speed_coeff > 0.0 || plant.params.friction_viscous > 0.0,
+        );
     }
 }
 
@@ -473,7 +484,9 @@ fn the_generated_cases_cross_every_branch() {
     let cases = 64u32;
     for _ in 0..cases {
         let case = strategy.new_tree(&mut runner).expect("a case").current();
-        let speed = |pc: &PlantCase| pc.params.friction_speed_coeff > 0.0;
+        let speed = |pc: &PlantCase| {
+            pc.params.friction_speed_coeff > 0.0 || pc.params.friction_viscous > 0.0
+        };
         mixed += u32::from(case.plants.iter().any(speed) && !case.plants.iter().all(speed));
         constant += u32::from(!case.plants.iter().any(speed));
         let mut coverage = Coverage::default();
@@ -538,7 +551,8 @@ fn speed_dependent_lanes_leave_the_others_bit_identical() {
     // them on their own, to the bit, in every build and at every lane width.
     let case = |i: u64| PlantCase {
         params: PlantParams {
-            friction_speed_coeff: if i % 2 == 1 { 1.5 } else { 0.0 },
+            friction_speed_coeff: if i % 4 == 1 { 1.5 } else { 0.0 },
+            friction_viscous: if i % 4 == 3 { 300.0 } else { 0.0 },
             ..training(i)
         },
         dt: 1e-4,

@@ -64,11 +64,21 @@ impl Plant {
         let before = self.cable.node();
         // The root predicted from the last solution's piece of the law, exact while the cable
         // stays on that piece ...
-        let mut trial = law.predict(&before, a);
+        // (The extended solve, with the sheath's viscous drag, where the kernel runs its
+        // extended build.)
+        let mut trial = if self.extended {
+            law.predict::<true>(&before, a)
+        } else {
+            law.predict::<false>(&before, a)
+        };
         if !trial.converged() {
             // ... and when it moved to another (slack or taut, sticking or sliding either
             // way), the safeguarded Newton iteration from there.
-            trial = law.refine(&before, a, trial);
+            trial = if self.extended {
+                law.refine::<true>(&before, a, trial)
+            } else {
+                law.refine::<false>(&before, a, trial)
+            };
         }
         self.cable.set_node(&law.settle(&before, a, &trial));
 
