@@ -74,6 +74,7 @@ reproduce: build
 	$(PY) -m baselines.paper --out docs/paper_presets.md
 	$(PY) -m baselines.reproduce --out docs
 	$(PY) -m baselines.reproduce --rig paper --out docs/paper_rig
+	$(PY) -m baselines.reproduce --rig viscous --out docs/viscous_rig
 
 # How much of the paper any rig of the model can reproduce: docs/rig_search.md (about 4 min).
 rig-search: build

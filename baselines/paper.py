@@ -24,7 +24,9 @@ or implies, with as few of the paper's numbers as possible:
 
 The paper's numbers used: b̂ = 198.1 1/s (Eq. 27; model.md), the 5 ms delay of the actual loop
 (section 4.4; also the rig's nominal ``loop_delay``) and PID/PID's 0.1 s lag (section 4.3).
-Every other row of ``docs/reproduction.md`` is a prediction.
+Every other row of ``docs/reproduction.md`` is a prediction. The named rigs ``paper`` (β) and
+``viscous`` (c_v) also fit their friction's speed dependence to the FFPD experiment
+(:func:`speed_dependence`, :func:`viscous_drag`).
 
     python -m baselines.paper [--out docs/paper_presets.md]
 
@@ -55,6 +57,9 @@ DIGITS = 3
 FRICTION_SHARE, FRICTION_TOLERANCE = 0.43, 0.03
 #: Largest speed dependence the validated parameter range allows (s/m).
 BETA_MAX = 10.0
+#: Largest viscous drag of the sheath the calibration of the ``viscous`` rig searches (N·s/m):
+#: the validated range's upper end.
+VISCOUS_MAX = 5000.0
 
 
 def _delay() -> float:
@@ -113,20 +118,26 @@ def pid_pid_scale(rig: dict | None = None, rel: float = 2e-3) -> float:
     )
 
 
-def friction_share(beta: float) -> float:
-    """Share of the motor-side tension lost at the peak of the slow P-controlled loading."""
+def _friction_rig(beta: float, viscous: float) -> dict[str, float]:
+    return {"friction_speed_coeff": beta, "friction_viscous": viscous}
+
+
+def friction_share(beta: float, viscous: float = 0.0) -> float:
+    """Share of the motor-side tension lost at the peak of the slow P-controlled loading, on
+    the rig with speed dependence β and the sheath's viscous drag c_v."""
     from baselines.reproduce import friction_loss, friction_trace
 
-    trace = friction_trace(rig={"friction_speed_coeff": beta})
+    trace = friction_trace(rig=_friction_rig(beta, viscous))
     return friction_loss(trace)["loss_at_peak"]
 
 
-def ffpd_misfit(beta: float) -> float:
+def ffpd_misfit(beta: float, viscous: float = 0.0) -> float:
     """Sum of squared log ratios of the FFPD experiment's figures (lag, both fast peaks) to the
-    paper's (0.06 s, 38 N, 14 N) with the paper presets on the rig with speed dependence β."""
+    paper's (0.06 s, 38 N, 14 N) with the paper presets on the rig with speed dependence β and
+    the sheath's viscous drag c_v."""
     from baselines.reproduce import K1, knee_metrics, knee_trace
 
-    m = knee_metrics(knee_trace("ffpd_paper", K1, rig={"friction_speed_coeff": beta}))
+    m = knee_metrics(knee_trace("ffpd_paper", K1, rig=_friction_rig(beta, viscous)))
     pairs = ((m["lag"], 0.06), (m["fast1_response"], 38.0), (m["fast2_response"], 14.0))
     return float(sum(np.log(sim / paper) ** 2 for sim, paper in pairs))
 
@@ -145,6 +156,33 @@ def speed_dependence() -> tuple[float, dict[float, float]]:
     best = min(misfit, key=misfit.get)
     digits = 10 ** (np.floor(np.log10(best)) - 1) if best > 0 else 1.0
     return float(np.floor(best / digits) * digits), misfit
+
+
+def viscous_drag() -> tuple[float, dict[float, float]]:
+    """c_v of the ``viscous`` rig (β = 0) and the misfit where it was evaluated: the same fit of
+    the FFPD experiment as β's, over the drags that keep the slow-pull friction share within
+    43 ± 3 %: the best of 11 drags spread over that range, then of 11 around it at a tenth of
+    the spacing, rounded to two significant digits."""
+    limit = FRICTION_SHARE + FRICTION_TOLERANCE
+    if friction_share(0.0, VISCOUS_MAX) <= limit:
+        allowed = VISCOUS_MAX
+    else:
+        allowed = _bisect(lambda c: friction_share(0.0, c) - limit, 0.0, VISCOUS_MAX, rel=1e-3)
+    misfit: dict[float, float] = {}
+    grid = np.linspace(0.0, allowed, 11)
+    for c in grid:
+        misfit[float(c)] = ffpd_misfit(0.0, float(c))
+    best = min(misfit, key=misfit.get)
+    step = grid[1] - grid[0]
+    for c in np.linspace(max(best - step, 0.0), min(best + step, allowed), 11):
+        misfit.setdefault(float(c), ffpd_misfit(0.0, float(c)))
+    best = min(misfit, key=misfit.get)
+    if best == 0.0:
+        return 0.0, dict(sorted(misfit.items()))
+    value = float(f"{best:.2g}")
+    if friction_share(0.0, value) > limit:
+        raise ValueError(f"c_v = {value} N·s/m rounded past the friction share's bound")
+    return value, dict(sorted(misfit.items()))
 
 
 def calibrate() -> dict[str, dict[str, float]]:
@@ -171,13 +209,15 @@ def mismatches(calibrated: dict[str, dict[str, float]]) -> list[str]:
     """Where the frozen presets (and the ``paper`` rig) differ from the protocol's values
     (relative 1e-9)."""
     out = []
-    rig = calibrated.get("rig")
-    if rig is not None:
-        frozen_rig = rig_params("paper")
+    for name, key_of in (("paper", "rig"), ("viscous", "viscous_rig")):
+        rig = calibrated.get(key_of)
+        if rig is None:
+            continue
+        frozen_rig = rig_params(name)
         for key, value in rig.items():
             if abs(frozen_rig.get(key, 0.0) - value) > 1e-9 * max(1.0, abs(value)):
-                out.append(f"rig paper.{key}: frozen {frozen_rig.get(key)!r}, protocol {value!r}")
-        calibrated = {k: v for k, v in calibrated.items() if k != "rig"}
+                out.append(f"rig {name}.{key}: frozen {frozen_rig.get(key)!r}, protocol {value!r}")
+    calibrated = {k: v for k, v in calibrated.items() if k not in ("rig", "viscous_rig")}
     for preset, values in calibrated.items():
         frozen = preset_settings(preset)
         for key, value in values.items():
@@ -187,7 +227,9 @@ def mismatches(calibrated: dict[str, dict[str, float]]) -> list[str]:
 
 
 def report(
-    calibrated: dict[str, dict[str, float]], misfit: dict[float, float] | None = None
+    calibrated: dict[str, dict[str, float]],
+    misfit: dict[float, float] | None = None,
+    viscous_misfit: dict[float, float] | None = None,
 ) -> str:
     lines = [
         "# The paper's controllers as the paper ran them",
@@ -258,6 +300,32 @@ def report(
             "predict; no drawn rig reproduces the PID/PID row, the FFPD second fast peak or the",
             "8 N overshoot.",
         ]
+    if viscous_misfit:
+        viscous = calibrated["viscous_rig"]["friction_viscous"]
+        lines += [
+            "",
+            "## The `viscous` rig: a sheath that drags the sliding cable",
+            "",
+            "`exo_env.rig_params('viscous')` is the nominal rig with the sheath's viscous drag",
+            "`friction_viscous` c_v: a force c_v·ẋ against the friction node's speed, independent",
+            "of the tension (docs/model.md section 3), where β makes the capstan ratio itself",
+            "fall with speed. c_v is fitted like β, with the paper presets, to the same FFPD",
+            "experiment (lag and both fast peaks against 0.06 s, 38 N and 14 N), over the drags",
+            "that keep the slow pull's friction share within "
+            f"{100 * FRICTION_SHARE:.0f} ± {100 * FRICTION_TOLERANCE:.0f} % (β = 0): eleven drags",
+            "over that range, then eleven around the best at a tenth of the spacing. Misfit:",
+            "",
+            "| c_v (N·s/m) | misfit |",
+            "|---|---|",
+            *[f"| {c:.1f} | {v:.3f} |" for c, v in viscous_misfit.items()],
+            "",
+            f"The misfit has its least inside the range, at c_v = {viscous:g} N·s/m (two",
+            "significant digits): the drag, unlike β, does not run into the friction share, since",
+            "it vanishes at the slow pull's speed. Its FFPD rows are calibration targets, so it",
+            "predicts fewer rows than the nominal rig and stays a named variant",
+            "(docs/viscous_rig/reproduction.md says what it reproduces); it is the one rig where",
+            "the stiffer spring k2 tracks at least as well as k1 under DOB+FFPD, as in the paper.",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -270,12 +338,14 @@ def main(argv: list[str] | None = None) -> None:
     calibrated = calibrate()
     beta, misfit = speed_dependence()
     calibrated["rig"] = {"friction_speed_coeff": beta}
+    viscous, viscous_misfit = viscous_drag()
+    calibrated["viscous_rig"] = {"friction_viscous": viscous}
     wrong = mismatches(calibrated)
     if wrong:
         raise SystemExit(
             "the frozen paper presets differ from the protocol:\n  " + "\n  ".join(wrong)
         )
-    args.out.write_text(report(calibrated, misfit))
+    args.out.write_text(report(calibrated, misfit, viscous_misfit))
     print(f"paper presets agree with the protocol; wrote {args.out}")
 
 

@@ -344,13 +344,19 @@ def _metrics_line(label: str, x: dict[str, float]) -> str:
     )
 
 
+#: The parameter each named rig fits to the FFPD experiment (docs/paper_presets.md).
+FITTED = {"paper": "β", "viscous": "c_v"}
+
+
 def roles(rig: str) -> tuple[str, ...]:
-    """What each row is to the calibration on rig ``rig``: on the ``paper`` rig the speed
-    dependence of the friction is fitted to the FFPD experiment (docs/paper_presets.md)."""
+    """What each row is to the calibration on rig ``rig``: on the ``paper`` and ``viscous``
+    rigs the speed dependence of the friction (β, c_v) is fitted to the FFPD experiment
+    (docs/paper_presets.md)."""
     if rig == "nominal":
         return ROLES
-    fitted = "calibration (β, with the FFPD figures)"
-    return (ROLES[0] + " and the bound on β", ROLES[1], fitted, fitted, *ROLES[4:])
+    name = FITTED[rig]
+    fitted = f"calibration ({name}, with the FFPD figures)"
+    return (ROLES[0] + f" and the bound on {name}", ROLES[1], fitted, fitted, *ROLES[4:])
 
 
 def report(
@@ -363,7 +369,7 @@ def report(
     numbers = paper_numbers(runs)
     if rig_name != "nominal":
         numbers = [
-            (q, p, sim, "calibration (β)" if q.startswith("FFPD") else role)
+            (q, p, sim, f"calibration ({FITTED[rig_name]})" if q.startswith("FFPD") else role)
             for q, p, sim, role in numbers
         ]
     m = runs.metrics
@@ -516,11 +522,16 @@ def explanations(runs: Runs) -> dict[str, str]:
             "stiffer spring more, and the servo gives way under the cable's load, a larger share "
             "of k2's smaller travel; with both gone the two springs track alike, and neither "
             "ever favours k2 (docs/rig_search.md takes it apart). Sheath friction that grows "
-            "with the cable's speed "
-            "(the `paper` rig) costs k1, which needs more travel for the same force, more than "
-            "k2, but not enough to reverse the order at any speed dependence the slow-pull "
-            "friction share allows; the paper's own explanation, an inner-loop model error that "
-            "grows with the required bandwidth (its Figs. 18–19), is not in the model."
+            "with the cable's speed costs k1, which needs more travel and speed for the same "
+            "force, more than k2: as a capstan ratio that falls with speed (the `paper` rig) not "
+            "enough to reverse the order at any speed dependence the slow-pull friction share "
+            "allows; as the sheath's viscous drag on the sliding cable (the `viscous` rig, "
+            "docs/viscous_rig/reproduction.md), which vanishes at the slow pull's speed, enough "
+            "for k2 to track at least as well as k1 and to lead it in phase, though the "
+            "overshoot window (the fall after the second fast peak) still sees more excess "
+            "force with k2 there. The paper's own "
+            "explanation, an inner-loop model error that grows with the required bandwidth "
+            "(its Figs. 18–19), is not in the model."
         ),
     }
 
@@ -532,7 +543,8 @@ def main(argv: list[str] | None = None) -> None:
         "--rig",
         default="nominal",
         choices=rig_names(),
-        help="named rig (exo_env.rig_params): nominal, or paper (speed-dependent friction)",
+        help="named rig (exo_env.rig_params): nominal, paper (a capstan ratio that falls with "
+        "speed) or viscous (a sheath that drags the sliding cable)",
     )
     args = parser.parse_args(argv)
     start = time.perf_counter()

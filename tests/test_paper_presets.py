@@ -54,6 +54,18 @@ def test_the_paper_rig_is_what_its_calibration_gives():
     assert values == sorted(values, reverse=True), "the misfit falls toward the bound"
 
 
+def test_the_viscous_rig_is_what_its_calibration_gives():
+    from exo_env import rig_params
+
+    viscous, misfit = paper.viscous_drag()
+    assert rig_params("viscous") == {"friction_viscous": viscous}
+    assert paper.friction_share(0.0, viscous) <= paper.FRICTION_SHARE + paper.FRICTION_TOLERANCE
+    # The least lies inside the range the friction share allows, not at its ends.
+    best = min(misfit, key=misfit.get)
+    assert 0.0 < best < max(misfit)
+    assert abs(viscous / best - 1.0) < 0.05
+
+
 def test_the_robust_presets_are_their_tuning_and_score_as_documented():
     import re
     from pathlib import Path

@@ -14,7 +14,10 @@ from exo_env import rig_params
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
-@pytest.mark.parametrize("rig, folder", [("nominal", DOCS), ("paper", DOCS / "paper_rig")])
+@pytest.mark.parametrize(
+    "rig, folder",
+    [("nominal", DOCS), ("paper", DOCS / "paper_rig"), ("viscous", DOCS / "viscous_rig")],
+)
 def test_committed_report_matches_a_rerun(rig, folder):
     runs = reproduce.run_all(rig=rig_params(rig))
     committed = (folder / "reproduction.md").read_text()
@@ -27,6 +30,21 @@ def test_committed_report_matches_a_rerun(rig, folder):
     assert reproduce.report(runs, figures, reproduce.rig_text(rig), rig) == committed
     for file in figures.values():
         assert (folder / file).is_file(), file
+
+
+def test_the_viscous_rig_favours_the_stiffer_spring_as_its_explanation_says():
+    # The k1/k2 explanation of every report states this of the `viscous` rig: with the paper
+    # preset DOB+FFPD, k2 tracks at least as well as k1 and leads it in phase, while the
+    # overshoot window still sees more excess force with k2; the nominal rig favours k1.
+    def k1_k2(rig):
+        m = reproduce.run_all(rig=rig_params(rig), sweep=False).metrics
+        return m["dob_ffpd_k1"], m["dob_ffpd_k2"]
+
+    k1, k2 = k1_k2("viscous")
+    assert k2["rmse"] <= k1["rmse"] and k2["lag"] < k1["lag"]
+    assert k2["overshoot"] > k1["overshoot"]
+    k1, k2 = k1_k2("nominal")
+    assert k2["rmse"] > k1["rmse"]
 
 
 def test_window_lag_of_a_delayed_sine():

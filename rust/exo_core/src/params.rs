@@ -156,9 +156,14 @@ pub const N_PARAMS: usize = PARAM_SPECS.len();
 /// `friction_speed_coeff` for which slow P-controlled loading still loses 43 ± 3 % of the
 /// tension (the fit of the FFPD experiment's lag and fast peaks wants more speed dependence
 /// than that allows).
+///
+/// `viscous`: the nominal rig with the sheath's viscous drag `friction_viscous` fitted the same
+/// way to the same FFPD experiment, over the drags that keep the slow pull's 43 ± 3 % (the misfit
+/// has its least inside that range); the capstan law itself stays speed-independent.
 pub const RIGS: &[(&str, &[(&str, f64)])] = &[
     ("nominal", &[]),
     ("paper", &[("friction_speed_coeff", 8.9)]),
+    ("viscous", &[("friction_viscous", 370.0)]),
 ];
 
 /// The overrides of the rig `name`, or an error listing the rigs.
