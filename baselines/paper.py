@@ -296,9 +296,9 @@ def report(
             "",
             "**Beyond β**: docs/rig_search.md (`make rig-search`) draws 2000 rigs over every",
             "physically grounded parameter the paper leaves open (J_e, the servo's load",
-            "rejection λ, EA/L, σ₀, β, τ_max) and bounds what any calibration of them can",
-            "predict; no drawn rig reproduces the PID/PID row, the FFPD second fast peak or the",
-            "8 N overshoot.",
+            "rejection λ, EA/L, σ₀, β, τ_max, the sheath's viscous drag c_v) and bounds what any",
+            "calibration of them can predict; no drawn rig that keeps the 43 % reproduces the",
+            "PID/PID row or brings the FFPD second fast peak within ±30 %.",
         ]
     if viscous_misfit:
         viscous = calibrated["viscous_rig"]["friction_viscous"]

@@ -65,9 +65,20 @@ OPEN: dict[str, tuple[float, float, bool, str]] = {
         "the friction's speed dependence β, its validated range (0 for 30 % of the sets)",
     ),
     "torque_max": (7.6, 19.0, False, "peak torque, 1–2.5 × the rated 7.6 N·m (model.md 5)"),
+    "friction_viscous": (
+        10.0,
+        2000.0,
+        True,
+        "the sheath's viscous drag c_v, from negligible to a share of the slow pull's 43 % that "
+        "breaks it (0 for 30 % of the sets)",
+    ),
 }
-#: Share of the sets drawn with speed-independent friction (β = 0, the paper's capstan law).
+#: Share of the sets drawn with speed-independent friction (β = 0, the paper's capstan law),
+#: and, drawn apart, without the sheath's viscous drag (c_v = 0).
 BETA_ZERO_SHARE = 0.3
+VISCOUS_ZERO_SHARE = 0.3
+#: The parameters a draw may set to 0, outside their drawn range.
+MAY_BE_ZERO = ("friction_speed_coeff", "friction_viscous")
 ROW_NAMES = (
     "P: friction share",
     "PID/PID",
@@ -102,6 +113,7 @@ IDEALISATIONS: dict[str, dict[str, float]] = {
     "no friction, delays or sensor error (K̂ exact)": _EXACT_BELIEF,
     "... and a stiff servo (λ = 30)": {**_EXACT_BELIEF, "loop_rejection": 30.0},
     "the `paper` rig (speed-dependent friction, β = 8.9 s/m)": {"friction_speed_coeff": 8.9},
+    "the `viscous` rig (the sheath's viscous drag, c_v = 370 N·s/m)": {"friction_viscous": 370.0},
 }
 
 
@@ -153,6 +165,8 @@ def draw(rng: np.random.Generator) -> dict[str, float]:
             rig[name] = float(rng.uniform(low, high))
     if rng.random() < BETA_ZERO_SHARE:
         rig["friction_speed_coeff"] = 0.0
+    if rng.random() < VISCOUS_ZERO_SHARE:
+        rig["friction_viscous"] = 0.0
     return rig
 
 
@@ -192,6 +206,7 @@ def evaluate(rig: dict[str, float]) -> dict:
             "within": [False] * len(LABELS),
             "labels": list(LABELS),
             "pd": {k: float("nan") for k in PD_RUN},
+            "rmse_k1_k2": [float("nan"), float("nan")],
             "ended_early": True,
         }
     numbers = rep.paper_numbers(runs)
@@ -203,6 +218,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         "within": [abs(sim / p - 1.0) <= 0.3 for _, p, sim, _ in numbers],
         "labels": list(LABELS),
         "pd": {k: float(runs.metrics["pd"][k]) for k in PD_RUN},
+        "rmse_k1_k2": [float(runs.metrics[k]["rmse"]) for k in ("dob_ffpd_k1", "dob_ffpd_k2")],
     }
 
 
@@ -328,12 +344,32 @@ def report(results: list[dict], samples: int, seed: int) -> str:
             f"({', '.join(shown_rows) or 'none'}) and brings {within[best].sum()} of the 8 "
             "numbers within ±30 %.",
         ]
+    tracking = np.array([r["rmse_k1_k2"] for r in results], dtype=float)
+    k2_ahead = valid & (tracking[:, 1] <= tracking[:, 0])
+    drag = np.array([r["rig"]["friction_viscous"] for r in results])
+    ahead_drags = drag[k2_ahead & (drag > 0.0)]
+    lines += [
+        "",
+        "## k2 tracking at least as well as k1",
+        "",
+        "The paper's k2 tracks better than k1 under DOB+FFPD (section 4.5). DOB+FFPD's RMSE with "
+        "k2 is at most its RMSE with k1 on "
+        f"{k2_ahead.sum()} of the {valid.sum()} rigs that keep the 43 ± 3 % loss: "
+        f"{(k2_ahead & (drag == 0.0)).sum()} of the {(valid & (drag == 0.0)).sum()} without "
+        f"the sheath's viscous drag and {len(ahead_drags)} of the {(valid & (drag > 0.0)).sum()} "
+        "with it"
+        + (
+            f" (the least c_v among them: {ahead_drags.min():.0f} N·s/m)."
+            if len(ahead_drags)
+            else "."
+        ),
+    ]
     lines += [
         "",
         "## k1 against k2: what the k2 penalty comes from",
         "",
-        "The paper's k2 spring tracks better than k1 under DOB+FFPD; every rig above says the "
-        "reverse. DOB+FFPD (paper preset, K̂ for each spring) on the nominal rig with one "
+        "The paper's k2 spring tracks better than k1 under DOB+FFPD. DOB+FFPD (paper preset, "
+        "K̂ for each spring) on the nominal rig with one "
         "idealisation at a time, then several together:",
         "",
         "| rig | K̂ error k1 / k2 | lag k1 / k2 (ms) | overshoot k1 / k2 (N) | RMSE k1 / k2 (N) |",
@@ -352,11 +388,14 @@ def report(results: list[dict], samples: int, seed: int) -> str:
         "the stiffer spring wherever there is friction, and with a rigid cable. With K̂ exact, no "
         "delays and ideal sensors, k2 still trails k1: the servo gives way under load (the I-P "
         "loop at the nominal J_e), and that give is a larger share of k2's smaller travel. With "
-        "a stiff servo as well the two springs track alike. So the model has two mechanisms "
-        "that favour k1 and none that favours k2 once they are gone; the paper's order needs a "
-        "loss that grows with k1's larger and faster travel. Speed-dependent friction is one "
-        "(the last row: k1 now overshoots more), but at the β the 43 % slow-pull share allows "
-        "it is too weak to give k2 the lead in phase.",
+        "a stiff servo as well the two springs track alike. So the capstan law has two "
+        "mechanisms that favour k1 and none that favours k2 once they are gone; the paper's "
+        "order needs a loss that grows with k1's larger and faster travel. Friction that grows "
+        "with speed is one. As a capstan ratio that falls with speed (the `paper` row: k1 now "
+        "overshoots more) it is too weak, at the β the 43 % slow-pull share allows, to give k2 "
+        "the lead in phase. As the sheath's viscous drag (the `viscous` row), which vanishes "
+        "at the slow pull's speed and so leaves the share alone, it gives k2 the lead in phase "
+        "and at least k1's tracking, though not k1's larger overshoot.",
         "",
     ]
     return "\n".join(lines)

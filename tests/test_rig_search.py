@@ -16,7 +16,7 @@ def test_drawn_rigs_stay_in_the_open_ranges_and_are_valid_parameters():
         rig = rig_search.draw(rng)
         assert set(rig) == set(rig_search.OPEN)
         for name, (low, high, _, _) in rig_search.OPEN.items():
-            assert low <= rig[name] <= high or (name == "friction_speed_coeff" and rig[name] == 0)
+            assert low <= rig[name] <= high or (name in rig_search.MAY_BE_ZERO and rig[name] == 0)
     BowdenForceEnv(params=rig)  # accepted by the model's validation
 
 
