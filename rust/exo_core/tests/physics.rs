@@ -11,6 +11,9 @@ use exo_core::rollout::run_episode;
 use exo_core::servo::{Servo, ServoGains};
 use std::f64::consts::TAU;
 
+mod common;
+use common::{assert_holds, loaded_plant};
+
 /// Gain and phase (degrees) of `y` relative to `sin(w t)` by projection on sin and cos.
 fn gain_phase(t: &[f64], y: &[f64], w: f64, amplitude: f64) -> (f64, f64) {
     let (mut s, mut c) = (0.0, 0.0);
@@ -138,43 +141,17 @@ fn default_rig_loses_43_percent_under_slow_p_loading() {
     assert!((loss - 0.43).abs() <= 0.03, "loss {loss}");
 }
 
-/// Loads the default plant to about `force` N at 1 rad/s, then holds the command at zero.
-fn loaded_plant(params: &PlantParams, force: f64) -> Plant {
-    let mut plant = Plant::new(params, 1e-4).unwrap();
-    plant.start_taut(0.0);
-    while plant.cable.tension_distal < force {
-        plant.step(1.0);
-    }
-    for _ in 0..5000 {
-        plant.step(0.0);
-    }
-    plant
-}
-
 #[test]
 fn held_motor_position_holds_the_force() {
     let params = PlantParams::default();
-    let mut plant = loaded_plant(&params, 50.0);
-    let start = plant.cable.tension_distal;
-    let mut lowest: f64 = start;
-    let mut highest: f64 = start;
-    for _ in 0..100_000 {
-        plant.step(0.0);
-        lowest = lowest.min(plant.cable.tension_distal);
-        highest = highest.max(plant.cable.tension_distal);
-    }
-    println!("held: {start:.6} N, range over 10 s [{lowest:.6}, {highest:.6}]");
-    assert!(
-        highest - lowest < 1e-6,
-        "force moved by {} N",
-        highest - lowest
-    );
+    let mut plant = loaded_plant(&params, 50.0, 5000);
+    assert_holds(&mut plant, "the default plant");
 }
 
 #[test]
 fn held_motor_position_does_not_drift_under_dithering() {
     let params = PlantParams::default();
-    let mut plant = loaded_plant(&params, 50.0);
+    let mut plant = loaded_plant(&params, 50.0, 5000);
     let dither = |k: usize| 0.05 * (TAU * 5.0 * k as f64 * 1e-4).sin();
     // One dithering period lets the friction settle onto its new anchor.
     for k in 0..2000 {

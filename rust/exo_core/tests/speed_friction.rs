@@ -10,6 +10,9 @@ use exo_core::cable::{speed_capstan_factors, Cable};
 use exo_core::params::PlantParams;
 use exo_core::plant::Plant;
 
+mod common;
+use common::{assert_holds, dissipation_run, loaded_plant};
+
 fn params(mu_theta: f64, beta: f64) -> PlantParams {
     PlantParams {
         mu_theta,
@@ -80,20 +83,6 @@ fn steady_sliding_at_constant_speed_gives_the_speed_dependent_capstan_ratio() {
     }
 }
 
-/// Loads the plant of `params` to about `force` N at 1 rad/s, then holds the command at zero
-/// for half a second.
-fn loaded_plant(params: &PlantParams, force: f64) -> Plant {
-    let mut plant = Plant::new(params, 1e-4).unwrap();
-    plant.start_taut(0.0);
-    while plant.cable.tension_distal < force {
-        plant.step(1.0);
-    }
-    for _ in 0..5000 {
-        plant.step(0.0);
-    }
-    plant
-}
-
 #[test]
 fn held_motor_position_holds_the_force_with_speed_dependent_friction() {
     for beta in [0.5, 2.0, 10.0] {
@@ -101,20 +90,8 @@ fn held_motor_position_holds_the_force_with_speed_dependent_friction() {
             friction_speed_coeff: beta,
             ..PlantParams::default()
         };
-        let mut plant = loaded_plant(&p, 50.0);
-        let start = plant.cable.tension_distal;
-        let (mut lowest, mut highest) = (start, start);
-        for _ in 0..100_000 {
-            plant.step(0.0);
-            lowest = lowest.min(plant.cable.tension_distal);
-            highest = highest.max(plant.cable.tension_distal);
-        }
-        println!("β {beta}: held {start:.6} N, range over 10 s [{lowest:.6}, {highest:.6}]");
-        assert!(
-            highest - lowest < 1e-6,
-            "force moved by {} N",
-            highest - lowest
-        );
+        let mut plant = loaded_plant(&p, 50.0, 5000);
+        assert_holds(&mut plant, &format!("β {beta}"));
     }
 }
 
@@ -124,7 +101,7 @@ fn held_motor_position_does_not_drift_under_dithering_with_speed_dependent_frict
         friction_speed_coeff: 2.0,
         ..PlantParams::default()
     };
-    let mut plant = loaded_plant(&p, 50.0);
+    let mut plant = loaded_plant(&p, 50.0, 5000);
     let dither = |k: usize| 0.05 * (TAU * 5.0 * k as f64 * 1e-4).sin();
     for k in 0..2000 {
         plant.step(dither(k));
@@ -149,34 +126,7 @@ fn speed_dependent_friction_never_injects_energy() {
             friction_speed_coeff: beta,
             ..PlantParams::default()
         };
-        let inv_sigma0 = 1.0 / p.sigma0();
-        let mut plant = Plant::new(&p, 1e-4).unwrap();
-        plant.start_taut(0.0);
-        let mut loaded = false;
-        let mut anchor = 0.0;
-        let mut sliding = 0;
-        for k in 0..60_000 {
-            loaded |= plant.cable.tension_distal >= 50.0;
-            plant.step(if loaded { policy(k) * p.speed_max } else { 1.0 });
-            let c = &plant.cable;
-            let w = c.node_position() - c.friction * inv_sigma0;
-            let slip = c.friction * (w - anchor);
-            let round_off = 1e-12 * c.friction.abs() * (w.abs() + anchor.abs());
-            assert!(
-                slip >= -round_off,
-                "β {beta}, step {k}: the slider gave {slip} J"
-            );
-            sliding += usize::from(slip > round_off);
-            anchor = w;
-            let stored = plant.stored_energy();
-            let work = plant.motor_work();
-            let tolerance = plant.motor_work_error_bound() + 1e-9 * (1.0 + stored + work.abs());
-            assert!(
-                work >= stored - tolerance,
-                "β {beta}, step {k}: work {work} J < stored {stored} J (tolerance {tolerance} J)"
-            );
-        }
-        (plant.motor_work() - plant.stored_energy(), sliding)
+        dissipation_run(&p, policy, &format!("β {beta}"))
     };
     let bang_bang = |k: usize| {
         if (k / 300).is_multiple_of(2) {

@@ -7,7 +7,8 @@ use std::f64::consts::TAU;
 use exo_core::params::PlantParams;
 use exo_core::plant::Plant;
 
-const DT: f64 = 1e-4;
+mod common;
+use common::{assert_holds, dissipation_run, loaded_plant, DT};
 
 fn params(mu_theta: f64, viscous: f64) -> PlantParams {
     PlantParams {
@@ -88,20 +89,6 @@ fn the_drag_takes_more_of_the_tension_at_higher_speed_and_none_at_rest() {
     );
 }
 
-/// Loads the plant of `params` to about `force` N at 1 rad/s, then holds the command at zero
-/// for 3 s (the servo settles more slowly against a large drag: about 2 s at c_v = 5000 N·s/m).
-fn loaded_plant(params: &PlantParams, force: f64) -> Plant {
-    let mut plant = Plant::new(params, DT).unwrap();
-    plant.start_taut(0.0);
-    while plant.cable.tension_distal < force {
-        plant.step(1.0);
-    }
-    for _ in 0..30_000 {
-        plant.step(0.0);
-    }
-    plant
-}
-
 #[test]
 fn held_motor_position_settles_and_holds_the_force_with_viscous_drag() {
     for viscous in [50.0, 500.0, 5000.0] {
@@ -109,20 +96,10 @@ fn held_motor_position_settles_and_holds_the_force_with_viscous_drag() {
             friction_viscous: viscous,
             ..PlantParams::default()
         };
-        let mut plant = loaded_plant(&p, 50.0);
-        let start = plant.cable.tension_distal;
-        let (mut lowest, mut highest) = (start, start);
-        for _ in 0..100_000 {
-            plant.step(0.0);
-            lowest = lowest.min(plant.cable.tension_distal);
-            highest = highest.max(plant.cable.tension_distal);
-        }
-        println!("c_v {viscous}: held {start:.6} N, range over 10 s [{lowest:.6}, {highest:.6}]");
-        assert!(
-            highest - lowest < 1e-6,
-            "force moved by {} N",
-            highest - lowest
-        );
+        // Settled for 3 s first: against a large drag the servo settles more slowly (about 2 s
+        // at c_v = 5000 N·s/m).
+        let mut plant = loaded_plant(&p, 50.0, 30_000);
+        assert_holds(&mut plant, &format!("c_v {viscous}"));
     }
 }
 
@@ -138,32 +115,7 @@ fn viscous_drag_never_injects_energy() {
             friction_speed_coeff: beta,
             ..PlantParams::default()
         };
-        let inv_sigma0 = 1.0 / p.sigma0();
-        let mut plant = Plant::new(&p, DT).unwrap();
-        plant.start_taut(0.0);
-        let mut loaded = false;
-        let mut anchor = 0.0;
-        for k in 0..60_000 {
-            loaded |= plant.cable.tension_distal >= 50.0;
-            plant.step(if loaded { policy(k) * p.speed_max } else { 1.0 });
-            let c = &plant.cable;
-            let w = c.node_position() - c.friction * inv_sigma0;
-            let slip = c.friction * (w - anchor);
-            let round_off = 1e-12 * c.friction.abs() * (w.abs() + anchor.abs());
-            assert!(
-                slip >= -round_off,
-                "c_v {viscous}, step {k}: the slider gave {slip} J"
-            );
-            anchor = w;
-            let stored = plant.stored_energy();
-            let work = plant.motor_work();
-            let tolerance = plant.motor_work_error_bound() + 1e-9 * (1.0 + stored + work.abs());
-            assert!(
-                work >= stored - tolerance,
-                "c_v {viscous}, step {k}: work {work} J < stored {stored} J (tolerance {tolerance} J)"
-            );
-        }
-        plant.motor_work() - plant.stored_energy()
+        dissipation_run(&p, policy, &format!("c_v {viscous}, β {beta}")).0
     };
     let bang_bang = |k: usize| {
         if (k / 300).is_multiple_of(2) {
