@@ -243,12 +243,19 @@ impl PlantParams {
         Ok(())
     }
 
+    /// Whether the sheath friction depends on the sliding speed: a capstan ratio that falls
+    /// with speed (`friction_speed_coeff` > 0) or a viscous drag (`friction_viscous` > 0).
+    #[inline]
+    pub fn speed_dependent_friction(&self) -> bool {
+        self.friction_speed_coeff > 0.0 || self.friction_viscous > 0.0
+    }
+
     /// Whether the plant needs the lockstep kernel's extended build: friction that depends on
-    /// speed (`friction_speed_coeff` > 0 or `friction_viscous` > 0) or a servo feedforward
+    /// speed ([`PlantParams::speed_dependent_friction`]) or a servo feedforward
     /// (`loop_rejection` ≠ 1).
     #[inline]
     pub fn extended_kernel(&self) -> bool {
-        self.friction_speed_coeff > 0.0 || self.friction_viscous > 0.0 || self.loop_rejection != 1.0
+        self.speed_dependent_friction() || self.loop_rejection != 1.0
     }
 
     /// Checks every field against its range, then the constraints between fields.

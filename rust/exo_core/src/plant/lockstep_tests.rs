@@ -463,9 +463,7 @@ impl Coverage {
         }
         self.torque_limited += u64::from(plant.servo.torque.abs() >= plant.gains.torque_max);
         self.speed_limited += u64::from(plant.delayed_command.abs() > plant.params.speed_max);
-        self.speed_dependent += u64::from(
-            plant.params.friction_speed_coeff > 0.0 || plant.params.friction_viscous > 0.0,
-        );
+        self.speed_dependent += u64::from(plant.params.speed_dependent_friction());
     }
 }
 
@@ -484,9 +482,7 @@ fn the_generated_cases_cross_every_branch() {
     let cases = 64u32;
     for _ in 0..cases {
         let case = strategy.new_tree(&mut runner).expect("a case").current();
-        let speed = |pc: &PlantCase| {
-            pc.params.friction_speed_coeff > 0.0 || pc.params.friction_viscous > 0.0
-        };
+        let speed = |pc: &PlantCase| pc.params.speed_dependent_friction();
         mixed += u32::from(case.plants.iter().any(speed) && !case.plants.iter().all(speed));
         constant += u32::from(!case.plants.iter().any(speed));
         let mut coverage = Coverage::default();
