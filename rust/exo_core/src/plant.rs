@@ -29,8 +29,9 @@ pub struct Plant {
     /// Analogue part of the force sensor.
     pub force_sensor: ForceSensor,
     lever: f64,
-    /// Whether the friction depends on speed (`friction_speed_coeff` > 0) or the servo has a
-    /// feedforward (`loop_rejection` ≠ 1): the extended build of the lockstep kernel.
+    /// Whether the friction depends on speed (a positive `friction_speed_coeff` or
+    /// `friction_viscous`) or the servo has a feedforward (`loop_rejection` ≠ 1): the extended
+    /// build of the lockstep kernel ([`PlantParams::extended_kernel`]).
     extended: bool,
     mu_theta: f64,
     c_plus: f64,

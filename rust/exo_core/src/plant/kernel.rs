@@ -4,8 +4,9 @@
 //! [`Plant::reference_step`] on each, to the bit.
 //!
 //! Each build comes in two variants: the step of constant capstan factors, and the step that
-//! recomputes them from each lane's cable speed, which runs only where some plant's friction
-//! depends on speed. So the default's physics step is the same code as without that option.
+//! recomputes them from each lane's cable speed and solves the node with the sheath's viscous
+//! drag, which runs only where some plant's friction depends on speed (or some servo has a
+//! feedforward). So the default's physics step is the same code as without those options.
 
 use super::Plant;
 use crate::cable::{speed_capstan_factors, Law, Node};
@@ -256,9 +257,10 @@ impl<const L: usize> Lanes<L> {
 
     /// One physics step of every lane under the delayed commands `u`; writes the distal
     /// tensions to `distal`. With `EXTENDED` the capstan factors follow each lane's cable speed for
-    /// its friction's speed coefficient in `speed_coeff` (lanes at 0 keep theirs) and the servo
-    /// adds its feedforward (lanes at λ = 1 add none); without, the factors are constant (and
-    /// `speed_coeff` is not read) and there is no feedforward.
+    /// its friction's speed coefficient in `speed_coeff` (lanes at 0 keep theirs), the node's
+    /// solve includes the sheath's viscous drag (lanes at c_v = 0 have none) and the servo adds
+    /// its feedforward (lanes at λ = 1 add none); without, the factors are constant (and
+    /// `speed_coeff` is not read), there is no drag and no feedforward.
     #[inline(always)]
     fn step<const EXTENDED: bool>(
         &mut self,
