@@ -65,9 +65,25 @@ def _cycle_windows(window, cycles=CYCLES):
     return [(k * PERIOD + window[0], k * PERIOD + window[1]) for k in cycles]
 
 
+class RunEndedEarly(RuntimeError):
+    """A knee run that ended (the environment terminated it) before a window of its metrics.
+
+    Not a ``ValueError``: the calibrations that search over settings
+    (:func:`baselines.paper.pid_pid_scale`) read a ``ValueError`` as "no setting reaches the
+    target", which is another outcome."""
+
+
 def knee_metrics(trace: dict[str, np.ndarray]) -> dict[str, float]:
-    """Lag, peak responses and overshoot of a knee-profile trace, averaged over cycles 2–3."""
+    """Lag, peak responses and overshoot of a knee-profile trace, averaged over cycles 2–3;
+    :class:`RunEndedEarly` where the trace ends before one of their windows."""
     t, f, ref = trace["time"], trace["force"], trace["force_ref"]
+    for window in (LAG_WINDOW, *PEAK_WINDOWS.values(), OVERSHOOT_WINDOW):
+        for a, b in _cycle_windows(window):
+            if not ((t >= a) & (t < b)).any():
+                raise RunEndedEarly(
+                    f"the run ends at {t[-1]:.3f} s, before the metrics' window {a:.2f}–{b:.2f} s "
+                    "(the environment terminated it)"
+                )
     lag = np.mean([window_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW)])
     out = {"lag": float(lag)}
     for name, window in PEAK_WINDOWS.items():

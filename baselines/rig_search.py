@@ -198,7 +198,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         with warnings.catch_warnings():  # the empty windows of a terminated run, caught below
             warnings.simplefilter("ignore", RuntimeWarning)
             runs = paper_runs(rig)
-    except IndexError:  # a metric's window past the end of a terminated episode
+    except rep.RunEndedEarly:  # a metric's window past the end of a terminated episode
         return {
             "rig": rig,
             "rows": [False] * len(ROW_NAMES),

@@ -47,6 +47,16 @@ def test_the_viscous_rig_favours_the_stiffer_spring_as_its_explanation_says():
     assert k2["rmse"] > k1["rmse"]
 
 
+def test_a_run_that_ended_early_is_named_as_such():
+    # A knee run the environment terminated after 3.2 s, before the third cycle's second fast
+    # peak: its metrics would need samples it does not have.
+    trace = reproduce.knee_trace("dob_ffpd_paper")
+    short = {k: v[:3200] for k, v in trace.items() if isinstance(v, np.ndarray)}
+    with pytest.raises(reproduce.RunEndedEarly, match=r"ends at 3\.199 s, before .* 3\.25–3\.40 s"):
+        reproduce.knee_metrics(short)
+    assert reproduce.knee_metrics(trace)["rmse"] > 0.0
+
+
 def test_window_lag_of_a_delayed_sine():
     t = np.arange(0.0, 1.0, 1e-3)
     command = np.sin(2 * np.pi * 2.5 * t)
