@@ -209,16 +209,10 @@ impl Law {
             (0.0, 0.0)
         };
         Eval {
-            residual: if V {
-                tp - td - friction - drag
-            } else {
-                tp - td - friction
-            },
-            slope: if V {
-                dtp - dtd - dfriction - drag_slope
-            } else {
-                dtp - dtd - dfriction
-            },
+            // (Subtracting +0.0 is exact for every value, so these need no plain variant; adding
+            // it is not, for −0, hence the far slope's.)
+            residual: tp - td - friction - drag,
+            slope: dtp - dtd - dfriction - drag_slope,
             friction,
             far_slope: if V {
                 dtd + dfriction + drag_slope
@@ -260,6 +254,19 @@ impl Law {
             tol,
             x,
             e: self.eval::<V>(n.w, a, x),
+        }
+    }
+
+    /// The root for motor-end position `a` from the node `n`: the predicted one where it is the
+    /// root (exact while the cable stays on the piece of the law it was on), otherwise the
+    /// safeguarded Newton iteration from there (slack or taut, sticking or sliding either way).
+    #[inline(always)]
+    pub fn solve<const V: bool>(&self, n: &Node, a: f64) -> Trial {
+        let trial = self.predict::<V>(n, a);
+        if trial.converged() {
+            trial
+        } else {
+            self.refine::<V>(n, a, trial)
         }
     }
 
@@ -408,10 +415,7 @@ impl Cable {
     pub fn solve_with(&mut self, a: f64, c_plus: f64, c_minus: f64) {
         let law = self.law(c_plus, c_minus);
         let node = self.node();
-        let mut trial = law.predict::<false>(&node, a);
-        if !trial.converged() {
-            trial = law.refine::<false>(&node, a, trial);
-        }
+        let trial = law.solve::<false>(&node, a);
         self.set_node(&law.settle(&node, a, &trial));
     }
 

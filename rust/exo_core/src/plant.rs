@@ -170,6 +170,12 @@ impl Plant {
     /// viscous drag over the step from the node's position now.
     pub(crate) fn friction_law(&self) -> Law {
         let (c_plus, c_minus) = self.capstan_factors(self.lever * self.servo.speed);
+        self.law_with(c_plus, c_minus)
+    }
+
+    /// The cable's law under capstan factors `c_plus`, `c_minus`, with the sheath's viscous
+    /// drag over this plant's physics step.
+    pub(crate) fn law_with(&self, c_plus: f64, c_minus: f64) -> Law {
         let mut law = self.cable.law(c_plus, c_minus);
         law.viscous = self.params.friction_viscous / self.dt;
         law

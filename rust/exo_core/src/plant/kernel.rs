@@ -203,9 +203,7 @@ struct Lanes<const L: usize> {
 impl<const L: usize> Lanes<L> {
     fn load(&mut self, i: usize, p: &Plant) {
         self.constants.set(i, &p.step_constants);
-        let mut law = p.cable.law(p.c_plus, p.c_minus);
-        law.viscous = p.params.friction_viscous / p.dt;
-        self.law.set(i, &law);
+        self.law.set(i, &p.law_with(p.c_plus, p.c_minus));
         self.slack[i] = p.params.slack;
         self.servo.set(i, &p.servo);
         self.node.set(i, &p.cable.node());

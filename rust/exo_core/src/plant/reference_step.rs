@@ -62,24 +62,14 @@ impl Plant {
         let x = self.cable_position();
         let a = x - self.params.slack;
         let before = self.cable.node();
-        // The root predicted from the last solution's piece of the law, exact while the cable
-        // stays on that piece ...
-        // (The extended solve, with the sheath's viscous drag, where the kernel runs its
-        // extended build.)
-        let mut trial = if self.extended {
-            law.predict::<true>(&before, a)
+        // The root predicted from the last solution's piece of the law, or the safeguarded
+        // Newton iteration from there; the extended solve (with the sheath's viscous drag)
+        // where the kernel runs its extended build.
+        let trial = if self.extended {
+            law.solve::<true>(&before, a)
         } else {
-            law.predict::<false>(&before, a)
+            law.solve::<false>(&before, a)
         };
-        if !trial.converged() {
-            // ... and when it moved to another (slack or taut, sticking or sliding either
-            // way), the safeguarded Newton iteration from there.
-            trial = if self.extended {
-                law.refine::<true>(&before, a, trial)
-            } else {
-                law.refine::<false>(&before, a, trial)
-            };
-        }
         self.cable.set_node(&law.settle(&before, a, &trial));
 
         // Work of the motor on the cable, by the trapezoidal rule in the travel, with the
