@@ -142,15 +142,20 @@ def ffpd_misfit(beta: float, viscous: float = 0.0) -> float:
     return float(sum(np.log(sim / paper) ** 2 for sim, paper in pairs))
 
 
+def _within_share(share, upper: float) -> float:
+    """The largest value in [0, ``upper``] whose slow-pull friction share ``share(value)``
+    (rising with the value) stays within 43 ± 3 %: ``upper``, or where the share reaches it."""
+    limit = FRICTION_SHARE + FRICTION_TOLERANCE
+    if share(upper) <= limit:
+        return upper
+    return _bisect(lambda v: share(v) - limit, 0.0, upper, rel=1e-3)
+
+
 def speed_dependence() -> tuple[float, dict[float, float]]:
     """β of the ``paper`` rig and the misfit on a grid: the β that fits the FFPD experiment
     best among those that keep the slow-pull friction share within 43 ± 3 % (rounded down to
     two significant digits, so that the share stays inside)."""
-    limit = FRICTION_SHARE + FRICTION_TOLERANCE
-    if friction_share(BETA_MAX) <= limit:
-        allowed = BETA_MAX
-    else:
-        allowed = _bisect(lambda b: friction_share(b) - limit, 0.0, BETA_MAX, rel=1e-3)
+    allowed = _within_share(friction_share, BETA_MAX)
     grid = sorted({*np.linspace(0.0, allowed, 6).round(6).tolist()})
     misfit = {b: ffpd_misfit(b) for b in grid}
     best = min(misfit, key=misfit.get)
@@ -163,11 +168,7 @@ def viscous_drag() -> tuple[float, dict[float, float]]:
     the FFPD experiment as β's, over the drags that keep the slow-pull friction share within
     43 ± 3 %: the best of 11 drags spread over that range, then of 11 around it at a tenth of
     the spacing, rounded to two significant digits."""
-    limit = FRICTION_SHARE + FRICTION_TOLERANCE
-    if friction_share(0.0, VISCOUS_MAX) <= limit:
-        allowed = VISCOUS_MAX
-    else:
-        allowed = _bisect(lambda c: friction_share(0.0, c) - limit, 0.0, VISCOUS_MAX, rel=1e-3)
+    allowed = _within_share(lambda c: friction_share(0.0, c), VISCOUS_MAX)
     misfit: dict[float, float] = {}
     grid = np.linspace(0.0, allowed, 11)
     for c in grid:
@@ -180,7 +181,7 @@ def viscous_drag() -> tuple[float, dict[float, float]]:
     if best == 0.0:
         return 0.0, dict(sorted(misfit.items()))
     value = float(f"{best:.2g}")
-    if friction_share(0.0, value) > limit:
+    if friction_share(0.0, value) > FRICTION_SHARE + FRICTION_TOLERANCE:
         raise ValueError(f"c_v = {value} N·s/m rounded past the friction share's bound")
     return value, dict(sorted(misfit.items()))
 
