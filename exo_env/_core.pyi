@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __all__ = [
     "RATED_SPEED",
+    "REFERENCE_NAMES",
     "BatchCore",
     "EpisodeRun",
     "MlpPolicy",
@@ -30,6 +31,7 @@ __all__ = [
 ]
 
 RATED_SPEED: float
+REFERENCE_NAMES: list[str]
 __version__: str
 
 @final

@@ -9,20 +9,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-#: Names the core understands, plus ``"csv"`` (a file, read here).
-REFERENCE_NAMES = (
-    "knee",
-    "hip",
-    "ankle",
-    "gait",
-    "sweep",
-    "step",
-    "multisine",
-    "random_gait",
-    "constant",
-    "table",
-    "csv",
-)
+from exo_env import _core
+
+#: Names the core understands (declared in ``exo_core::reference``), plus ``"csv"`` (a file,
+#: read here).
+REFERENCE_NAMES: tuple[str, ...] = (*_core.REFERENCE_NAMES, "csv")
 
 
 def read_profile_csv(

@@ -146,3 +146,16 @@ def test_malformed_csv_profiles_give_clear_errors(tmp_path, content, match):
 def test_missing_csv_file_is_a_value_error(tmp_path):
     with pytest.raises(ValueError, match="cannot be read"):
         BowdenForceEnv(reference={"name": "csv", "path": str(tmp_path / "none.csv")})
+
+
+def test_a_reference_of_the_wrong_type_is_refused_with_every_name_the_core_knows():
+    from exo_env.references import load_reference
+
+    with pytest.raises(ValueError, match="reference must be a name or a dict, got int") as err:
+        load_reference(5)  # type: ignore[arg-type]
+    names = str(err.value).split("names: ")[1].split(", ")
+    # The core's own list (its error for an unknown name), and the CSV file read in Python.
+    with pytest.raises(ValueError, match="unknown reference `walk`; allowed: ") as core:
+        BowdenForceEnv(reference="walk")
+    assert names == [*str(core.value).split("allowed: ")[1].split(", "), "csv"]
+    assert "mixture" in names

@@ -471,6 +471,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(env_specs, m)?)?;
     m.add_function(wrap_pyfunction!(observation_specs, m)?)?;
     m.add("RATED_SPEED", RATED_SPEED)?;
+    m.add(
+        "REFERENCE_NAMES",
+        exo_core::reference::REFERENCE_NAMES.to_vec(),
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
