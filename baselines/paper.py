@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines import preset_settings
-from exo_env import _core, param_specs, rig_params
+from exo_env import _core, nominal_params, rig_params
 
 B_HAT = 198.1
 #: The paper's actual velocity loop: Eq. (27) in the output frame and its 5 ms transport delay.
@@ -63,7 +63,7 @@ VISCOUS_MAX = 5000.0
 
 
 def _delay() -> float:
-    return next(p["default"] for p in param_specs() if p["name"] == "loop_delay")
+    return nominal_params()["loop_delay"]
 
 
 def _bisect(f, lo: float, hi: float, *, rel: float = 1e-4, geometric: bool = False) -> float:

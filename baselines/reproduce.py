@@ -33,7 +33,13 @@ import numpy as np
 
 from baselines.reproduce_figures import figure_dob, figure_friction, figure_knee, figure_sweep
 from exo_bench.metrics import rmse, window_lag
-from exo_env import BowdenForceEnv, identify_velocity_loop, rig_names, rig_params
+from exo_env import (
+    BowdenForceEnv,
+    identify_velocity_loop,
+    nominal_params,
+    rig_names,
+    rig_params,
+)
 
 PERIOD = 1.15
 CYCLES = (1, 2)  # zero-based: the second and third gait cycles
@@ -237,7 +243,8 @@ def comparison_rows(runs: Runs, set_name: str = "paper") -> list[tuple[str, str,
             "43 %",
             f"{100 * loss:.1f} %",
             abs(loss - 0.43) <= 0.03,
-            "μΘ = 0.56 is the model's nominal value, chosen so that steady sliding loses 43 %.",
+            f"μΘ = {nominal_params()['mu_theta']:g} is the model's nominal value, chosen so that "
+            "steady sliding loses 43 %.",
         )
     )
     fast = max(pid["fast1_response"] - 5.0, pid["fast2_response"] - 5.0)

@@ -30,6 +30,7 @@ import numpy as np
 
 from baselines import paper, preset_settings
 from baselines import reproduce as rep
+from exo_env import nominal_params
 
 #: The open parameters: (low, high, log-uniform?, why this range).
 OPEN: dict[str, tuple[float, float, bool, str]] = {
@@ -121,9 +122,8 @@ def stiffness_error(rig: dict[str, float], spring: float) -> float:
     """Relative error of the paper presets' K̂ (the spring in series with the nominal cable, no
     friction; docs/controllers.md) against the rig's loading-branch stiffness."""
     from baselines.identification import loading_stiffness
-    from exo_env import param_specs
 
-    nominal = {p["name"]: p["default"] for p in param_specs()}
+    nominal = nominal_params()
     belief = loading_stiffness({**nominal, "mu_theta": 0.0, "spring_stiffness": spring})
     true = loading_stiffness({**nominal, **rig, "spring_stiffness": spring})
     return belief / true - 1.0
@@ -264,7 +264,8 @@ def report(results: list[dict], samples: int, seed: int) -> str:
         f"{n} rigs drawn over the physics the paper leaves open, each running the paper's "
         "experiments with the paper presets (PID/PID recalibrated to its 0.1 s lag on each rig). "
         "Nothing is fitted, so a row no rig shows is a row no calibration of these parameters "
-        "can predict. μΘ stays 0.56 (the 43 % loss); the friction row checks it. "
+        f"can predict. μΘ stays {nominal_params()['mu_theta']:g} (the 43 % loss); the friction "
+        "row checks it. "
         f"On {early} rigs a run ended early (the environment's limits), which counts as "
         "showing no row.",
         "",

@@ -28,7 +28,7 @@ import numpy as np
 
 from baselines import preset_settings
 from exo_bench import metrics
-from exo_env import BowdenForceEnv, _core, param_specs
+from exo_env import BowdenForceEnv, _core, nominal_params
 from exo_env.seeds import VALIDATION_SEED
 
 B_HAT = 198.1
@@ -85,7 +85,7 @@ def _constrained(preset: str, settings: dict[str, float]) -> dict[str, float]:
 def robustly_stable(settings: dict[str, float]) -> bool:
     """Eq. (15) for the Q-filter against the nominal rig's actual loop (Eq. 27 with its 5 ms
     transport delay): the DOB may only be as fast as the model error allows."""
-    delay = next(p["default"] for p in param_specs() if p["name"] == "loop_delay")
+    delay = nominal_params()["loop_delay"]
     check = _core.robust_stability(
         6 * 3915.0,
         B_HAT,

@@ -96,9 +96,9 @@ def trace_indices(conditions: Sequence[Condition]) -> list[int]:
     """Conditions whose traces are kept: the first knee-gait grid condition, the one at the
     nominal friction and stiffness first when the grid has it (the paper's Figures 10, 14, 17
     are at the nominal rig)."""
-    from exo_env import param_specs
+    from exo_env import nominal_params
 
-    nominal = {s["name"]: s["default"] for s in param_specs()}
+    nominal = nominal_params()
     knee = [i for i, c in enumerate(conditions) if c.group == "grid" and c.reference == "knee"]
     at_nominal = [
         i
@@ -330,7 +330,8 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
         "",
         report.markdown_reference_table(res),
         "",
-        "## Every metric at the nominal rig (knee, μΘ = 0.56, k_s = 10⁴ N/m)",
+        "## Every metric at the nominal rig (knee, μΘ = {mu_theta:g}, k_s = {spring_stiffness:g} "
+        "N/m)".format(**report.nominal_cell()),
         "",
         "Definitions in `exo_bench/metrics.py` and docs/benchmark.md: NRMSE is RMSE over the "
         "reference's RMS; lag by cross-correlation (positive: the force lags); peak ratio is "

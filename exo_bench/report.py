@@ -341,8 +341,17 @@ def markdown_reference_table(res: Results) -> str:
     return "\n".join(lines)
 
 
+def nominal_cell() -> dict[str, float]:
+    """The grid cell of the nominal rig: its friction μΘ and spring stiffness k_s."""
+    from exo_env import nominal_params
+
+    nominal = nominal_params()
+    return {k: nominal[k] for k in ("mu_theta", "spring_stiffness")}
+
+
 def markdown_detail_table(res: Results, reference: str = "knee") -> str:
-    """Every metric at the nominal rig (μΘ = 0.56, k_s = 1e4) for ``reference``."""
+    """Every metric at the nominal rig's friction and spring (``nominal_cell``) for
+    ``reference``."""
     metrics = [
         ("rmse", "RMSE (N)", 2),
         ("nrmse", "NRMSE", 3),
@@ -355,7 +364,7 @@ def markdown_detail_table(res: Results, reference: str = "knee") -> str:
     ]
     peaks = sorted(k for r in res.rows for k in r if k.startswith("peak") and k[4:-6].isdigit())
     metrics[5:5] = [(k, f"peak {k[4:-6]} ratio", 3) for k in dict.fromkeys(peaks)]
-    where = {"reference": reference, "mu_theta": 0.56, "spring_stiffness": 1e4}
+    where = {"reference": reference, **nominal_cell()}
     lines = [
         "| policy | " + " | ".join(m[1] for m in metrics) + " |",
         "|---" * (len(metrics) + 1) + "|",

@@ -38,6 +38,7 @@ __all__ = [
     "CoreEnv",
     "env_specs",
     "identify_velocity_loop",
+    "nominal_params",
     "observation_specs",
     "param_specs",
     "read_profile_csv",
@@ -45,6 +46,12 @@ __all__ = [
     "rig_params",
     "training_ranges",
 ]
+
+
+def nominal_params() -> dict[str, float]:
+    """The nominal rig: every physical parameter at its default (``param_specs``), by name."""
+    return {s["name"]: s["default"] for s in param_specs()}
+
 
 for _id, _cls, _vector in (
     ("exo_env/BowdenForce-v0", "BowdenForceEnv", "make_vector_env"),

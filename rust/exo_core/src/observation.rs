@@ -9,8 +9,7 @@
 use crate::error::{Error, Result};
 use crate::reference::Reference;
 
-/// Rated output speed, the action scale: 250 r/min (paper 4.1), rad/s.
-pub const RATED_SPEED: f64 = 250.0 * std::f64::consts::TAU / 60.0;
+pub use crate::params::RATED_SPEED;
 /// Observation scale of forces (N).
 pub const FORCE_SCALE: f64 = 100.0;
 /// Observation scales of the reference's first three derivatives (N/s, N/s², N/s³), about the

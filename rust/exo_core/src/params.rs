@@ -12,6 +12,10 @@
 use crate::error::{check_integer, check_range, Error, Result};
 use crate::options::{Bounds, OptionValue, Value};
 
+/// Rated output speed of the servo, 250 r/min (paper 4.1), rad/s: the default speed limit and
+/// the scale of actions and of speed observations.
+pub const RATED_SPEED: f64 = 250.0 * std::f64::consts::TAU / 60.0;
+
 /// Name, default, allowed range and unit of one parameter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamSpec {
@@ -39,9 +43,14 @@ macro_rules! plant_params {
             $( $(#[doc = $doc])+ pub $field: f64, )*
         }
 
+        /// The nominal rig: every parameter at its default. The controllers' nominal beliefs
+        /// about the rig (the spring their feedforward assumes, the sensor their estimators
+        /// align with, ...) read it here, so that each value is declared once.
+        pub const NOMINAL: PlantParams = PlantParams { $( $field: $default, )* };
+
         impl Default for PlantParams {
             fn default() -> Self {
-                Self { $( $field: $default, )* }
+                NOMINAL
             }
         }
 
@@ -108,7 +117,7 @@ plant_params! {
     /// Peak torque at the output shaft, 2 × the rated 7.6 N·m (paper 4.1; model.md 5 assumption).
     torque_max: 15.2, [0.01, 1000.0], false, "N*m";
     /// Speed limit at the output shaft, the rated 250 r/min (paper 4.1).
-    speed_max: 26.179_938_779_914_94, [0.01, 1000.0], false, "rad/s";
+    speed_max: RATED_SPEED, [0.01, 1000.0], false, "rad/s";
     /// Resolution of the motor-shaft encoder in bits per turn (model.md 5; assumption).
     encoder_bits: 14.0, [6.0, 24.0], true, "bit";
     /// Standard deviation of the force sensor's white noise σ_F (model.md 5; assumption).
@@ -194,6 +203,13 @@ pub fn param_index(name: &str) -> Result<usize> {
         })
 }
 
+/// Checks `value` of `name`, a controller's belief about the rig parameter `param` (the
+/// sensor its estimator aligns with, ...), against that parameter's allowed range.
+pub fn check_belief(name: &str, value: f64, param: &str) -> Result<f64> {
+    let spec = &PARAM_SPECS[param_index(param)?];
+    check_range(name, value, spec.min, spec.max)
+}
+
 /// Checks one value against the spec at `index`.
 pub fn check_param(index: usize, value: f64) -> Result<f64> {
     let spec = &PARAM_SPECS[index];
@@ -276,7 +292,7 @@ impl PlantParams {
     }
 
     /// Stiffness of the motor-side half of the cable, k_1 = 2 EA/L (N/m).
-    pub fn k1(&self) -> f64 {
+    pub const fn k1(&self) -> f64 {
         2.0 * self.cable_ea_over_l
     }
 

@@ -34,6 +34,7 @@ use super::dob::Dob;
 use super::ffpd::Ffpd;
 use super::{Controller, Measurement};
 use crate::error::{check_integer, check_range, Result};
+use crate::params::{check_belief, NOMINAL};
 
 /// Settings of the stiffness estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,7 +68,7 @@ pub struct EstimatorSettings {
 impl Default for EstimatorSettings {
     fn default() -> Self {
         Self {
-            nominal: 1.0e4,
+            nominal: NOMINAL.spring_stiffness,
             forgetting: 0.995,
             window: 16,
             min_secant: 1.0e-4,
@@ -77,8 +78,8 @@ impl Default for EstimatorSettings {
             max_ratio: 4.0,
             prior: 3.0,
             start_loading: true,
-            sensor_cutoff: 300.0,
-            sensor_delay: 1.0e-3,
+            sensor_cutoff: NOMINAL.force_cutoff,
+            sensor_delay: NOMINAL.force_delay,
         }
     }
 }
@@ -95,8 +96,12 @@ impl EstimatorSettings {
         check_range("estimator_min_ratio", self.min_ratio, 1e-3, 1.0)?;
         check_range("estimator_max_ratio", self.max_ratio, 1.0, 1e3)?;
         check_range("estimator_prior", self.prior, 1e-6, 10.0)?;
-        check_range("estimator_sensor_cutoff", self.sensor_cutoff, 1.0, 1e5)?;
-        check_range("estimator_sensor_delay", self.sensor_delay, 0.0, 0.05)?;
+        check_belief(
+            "estimator_sensor_cutoff",
+            self.sensor_cutoff,
+            "force_cutoff",
+        )?;
+        check_belief("estimator_sensor_delay", self.sensor_delay, "force_delay")?;
         Ok(())
     }
 }
@@ -127,10 +132,10 @@ impl AlignedTravel {
     /// At sample time `dt` (s), for a sheave of `sheave_radius` (m) and a sensor of nominal
     /// `cutoff` (Hz) and `delay` (s).
     pub fn new(sheave_radius: f64, cutoff: f64, delay: f64, dt: f64) -> Result<Self> {
-        check_range("sheave_radius", sheave_radius, 1e-3, 0.2)?;
+        check_belief("sheave_radius", sheave_radius, "sheave_radius")?;
         check_range("dt", dt, 1e-5, 1.0)?;
-        check_range("estimator_sensor_cutoff", cutoff, 1.0, 1e5)?;
-        check_range("estimator_sensor_delay", delay, 0.0, 0.05)?;
+        check_belief("estimator_sensor_cutoff", cutoff, "force_cutoff")?;
+        check_belief("estimator_sensor_delay", delay, "force_delay")?;
         let a = std::f64::consts::TAU * cutoff * dt;
         let pole = (-a).exp();
         let b0 = 1.0 - (1.0 - pole) / a;

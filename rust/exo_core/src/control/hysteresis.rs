@@ -31,6 +31,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::estimator::AlignedTravel;
 use super::Measurement;
 use crate::error::{check_range, Error, Result};
+use crate::params::{check_belief, NOMINAL};
 
 /// Settings of the hysteresis estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,16 +60,16 @@ pub struct HysteresisSettings {
 impl Default for HysteresisSettings {
     fn default() -> Self {
         Self {
-            cable_stiffness: 2.0e5,
-            mu_theta: 0.56,
+            cable_stiffness: NOMINAL.k1(),
+            mu_theta: NOMINAL.mu_theta,
             min_force: 15.0,
             min_pull: 1.0e-3,
             band: (0.4, 0.8),
             min_points: 8,
             forgetting: 0.9,
             prior_weight: 0.1,
-            sensor_cutoff: 300.0,
-            sensor_delay: 1.0e-3,
+            sensor_cutoff: NOMINAL.force_cutoff,
+            sensor_delay: NOMINAL.force_delay,
         }
     }
 }
@@ -77,7 +78,7 @@ impl HysteresisSettings {
     /// Checks every field, naming the bad one.
     pub fn validate(&self) -> Result<()> {
         check_range("hysteresis_cable_stiffness", self.cable_stiffness, 1.0, 1e9)?;
-        check_range("hysteresis_mu_theta", self.mu_theta, 0.0, 3.0)?;
+        check_belief("hysteresis_mu_theta", self.mu_theta, "mu_theta")?;
         check_range("hysteresis_min_force", self.min_force, 0.1, 1e4)?;
         check_range("hysteresis_min_pull", self.min_pull, 0.0, 1.0)?;
         check_range("hysteresis_band_low", self.band.0, 0.0, 1.0)?;
@@ -94,8 +95,12 @@ impl HysteresisSettings {
         check_range("hysteresis_min_points", self.min_points as f64, 2.0, 1e6)?;
         check_range("hysteresis_forgetting", self.forgetting, 0.5, 1.0)?;
         check_range("hysteresis_prior_weight", self.prior_weight, 1e-6, 1e6)?;
-        check_range("hysteresis_sensor_cutoff", self.sensor_cutoff, 1.0, 1e5)?;
-        check_range("hysteresis_sensor_delay", self.sensor_delay, 0.0, 0.05)?;
+        check_belief(
+            "hysteresis_sensor_cutoff",
+            self.sensor_cutoff,
+            "force_cutoff",
+        )?;
+        check_belief("hysteresis_sensor_delay", self.sensor_delay, "force_delay")?;
         Ok(())
     }
 

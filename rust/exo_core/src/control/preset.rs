@@ -36,7 +36,7 @@ use super::ffpd::{place_poles, Ffpd, FfpdGains};
 use super::pid::{ForcePid, PidGains, PidPid};
 use super::{Controller, Measurement, NominalModel, OpenLoop};
 use crate::error::{check_integer, check_range, Error, Result};
-use crate::params::PlantParams;
+use crate::params::{PlantParams, NOMINAL, RATED_SPEED};
 
 /// Names of the presets.
 pub const PRESETS: &[&str] = &[
@@ -84,7 +84,7 @@ const FFPD: &[(&str, f64)] = &[
     ("pole_imag", 139.0),
     ("tau_d", 0.016),
     ("feedforward", 1.0),
-    ("spring_stiffness", 1.0e4),
+    ("spring_stiffness", NOMINAL.spring_stiffness),
 ];
 /// The DOB+FFPD preset's own poles and derivative filter (tuned with the DOB in the loop).
 const DOB_FFPD: &[(&str, f64)] = &[
@@ -94,12 +94,12 @@ const DOB_FFPD: &[(&str, f64)] = &[
     ("pole_imag", 139.0),
     ("tau_d", 0.004),
     ("feedforward", 1.0),
-    ("spring_stiffness", 1.0e4),
+    ("spring_stiffness", NOMINAL.spring_stiffness),
 ];
 const DOB: &[(&str, f64)] = &[
     ("tau_q", 0.003),
     ("q_order", 2.0),
-    ("max_estimate", 26.179_938_779_914_94),
+    ("max_estimate", RATED_SPEED),
     ("slack_force", 2.0),
     ("slack_restart", 0.0),
 ];
@@ -117,7 +117,7 @@ const FFPD_PAPER: &[(&str, f64)] = &[
     ("pole_imag", 0.0),
     ("tau_d", PAPER_TAU_Q),
     ("feedforward", 1.0),
-    ("spring_stiffness", 1.0e4),
+    ("spring_stiffness", NOMINAL.spring_stiffness),
 ];
 /// PD as the paper compares it with FFPD (Fig. 14): overrides of `ffpd_paper`, FFPD's feedback
 /// without its feedforward.
