@@ -6,7 +6,6 @@ use crate::control::estimator::{EstimatorSettings, StiffnessEstimator};
 use crate::control::hysteresis::{HysteresisEstimator, HysteresisSettings};
 use crate::control::{Measurement, NominalModel};
 use crate::error::Result;
-use crate::params::PlantParams;
 
 /// The estimators of one environment.
 #[derive(Debug, Clone)]
@@ -38,14 +37,9 @@ impl OnlineEstimates {
             None
         };
         let hysteresis = if config.observe_friction {
-            let rig = PlantParams::default();
-            let settings = HysteresisSettings {
-                cable_stiffness: rig.k1(),
-                mu_theta: rig.mu_theta,
-                ..HysteresisSettings::default()
-            };
+            // Its defaults are the nominal rig's cable and friction (`params::NOMINAL`).
             Some(HysteresisEstimator::new(
-                settings,
+                HysteresisSettings::default(),
                 nominal.sheave_radius,
                 dt,
             )?)
