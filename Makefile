@@ -76,7 +76,7 @@ reproduce: build
 	$(PY) -m baselines.reproduce --rig paper --out docs/paper_rig
 	$(PY) -m baselines.reproduce --rig viscous --out docs/viscous_rig
 
-# How much of the paper any rig of the model can reproduce: docs/rig_search.md (about 4 min).
+# How much of the paper any rig of the model can reproduce: docs/rig_search.md (about 7 min).
 rig-search: build
 	$(PY) -m baselines.rig_search --out docs/rig_search.md
 

@@ -295,11 +295,12 @@ def report(
             "nominal rig stays the default and `paper` ships as a named variant",
             "(`params=exo_env.rig_params('paper')`, `python -m baselines.reproduce --rig paper`).",
             "",
-            "**Beyond β**: docs/rig_search.md (`make rig-search`) draws 2000 rigs over every",
+            "**Beyond β**: docs/rig_search.md (`make rig-search`) draws 4000 rigs over every",
             "physically grounded parameter the paper leaves open (J_e, the servo's load",
-            "rejection λ, EA/L, σ₀, β, τ_max, the sheath's viscous drag c_v) and bounds what any",
-            "calibration of them can predict; no drawn rig that keeps the 43 % reproduces the",
-            "PID/PID row or brings the FFPD second fast peak within ±30 %.",
+            "rejection λ, EA/L, σ₀, β, τ_max, the sheath's viscous drag c_v, the force",
+            "sensor's low-pass and delay) and bounds what any calibration of them can predict;",
+            "no drawn rig that keeps the 43 % reproduces the PID/PID row or brings the FFPD",
+            "second fast peak within ±30 %.",
         ]
     if viscous_misfit:
         viscous = calibrated["viscous_rig"]["friction_viscous"]

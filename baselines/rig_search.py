@@ -9,7 +9,7 @@ depends on the rig; the other presets as frozen) and counts which of the seven r
 within ±30 %. Nothing is fitted: a row that no drawn rig shows is a row that no calibration of
 these parameters can predict, so the counts bound what a calibration inside the model reaches.
 
-    python -m baselines.rig_search [--samples 2000] [--seed 0] [--workers 2]
+    python -m baselines.rig_search [--samples 4000] [--seed 0] [--workers 2]
         [--out docs/rig_search.md]
 
 μΘ stays at 0.56, the value that gives the paper's 43 % slow-pull loss; the first row checks
@@ -72,6 +72,20 @@ OPEN: dict[str, tuple[float, float, bool, str]] = {
         True,
         "the sheath's viscous drag c_v, from negligible to a share of the slow pull's 43 % that "
         "breaks it (0 for 30 % of the sets)",
+    ),
+    "force_cutoff": (
+        33.0,
+        1500.0,
+        True,
+        "the force sensor's low-pass, an assumption (model.md 5: 300 Hz; training range "
+        "100–500 Hz), widened by 3",
+    ),
+    "force_delay": (
+        0.0,
+        9e-3,
+        False,
+        "the force signal's delay, an assumption (model.md 5: 1 ms; training range 0–3 ms), "
+        "widened by 3",
     ),
 }
 #: Share of the sets drawn with speed-independent friction (β = 0, the paper's capstan law),
@@ -427,7 +441,7 @@ def figure(results: list[dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--samples", type=int, default=2000)
+    ap.add_argument("--samples", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=Path("docs/rig_search.md"))
