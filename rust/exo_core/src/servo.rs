@@ -218,17 +218,27 @@ impl Servo {
         let integrator = self.integrator + dt * (um - speed);
         let feedback = c.ki * integrator - c.kp * speed;
         let torque = if on { feedback + feedforward } else { feedback };
-        // Saturated: the torque at its limit, the integrator held.
+        // Saturated: the torque at its limit, and conditional integration: the integrator is
+        // held while its error would drive the torque further into the limit, and integrates
+        // while it brings the torque back (a command reversed against a saturated pull). Held
+        // in both directions, a servo stalled at its torque limit by the cable's load would stay
+        // there under any command, since neither its speed nor its integrator could move.
         let held = c.torque_max.copysign(torque);
         let held_speed = (free + held) / (c.saturated_denominator + coupling);
         // Negated so that a NaN torque takes the saturated branch.
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let saturated = !(torque.abs() <= c.torque_max);
+        let unwinding = (um - held_speed) * held < 0.0;
+        let held_integrator = if unwinding {
+            self.integrator + dt * (um - held_speed)
+        } else {
+            self.integrator
+        };
         let speed = if saturated { held_speed } else { speed };
         Self {
             speed,
             integrator: if saturated {
-                self.integrator
+                held_integrator
             } else {
                 integrator
             },

@@ -148,6 +148,49 @@ fn held_motor_position_holds_the_force() {
     assert_holds(&mut plant, "the default plant");
 }
 
+/// A servo that the cable's load has stalled at its torque limit lets the cable go when
+/// commanded back: conditional integration unwinds the integrator that the saturated pull held.
+/// (Held in both directions, the stalled motor kept its force under any command: a held-out
+/// episode kept 123 N for over 2 s at the full release command.)
+#[test]
+fn a_servo_stalled_at_its_torque_limit_releases_when_commanded_back() {
+    let params = PlantParams {
+        torque_max: 7.6,
+        spring_stiffness: 4e4,
+        mu_theta: 0.9,
+        ..PlantParams::default()
+    };
+    let limit = params.torque_max / params.gear_ratio;
+    let mut plant = Plant::new(&params, common::DT).unwrap();
+    plant.start_taut(0.0);
+    for _ in 0..20_000 {
+        plant.step(params.speed_max);
+    }
+    let stalled = plant.cable.tension_distal;
+    assert_eq!(
+        plant.servo.torque, limit,
+        "the pull did not reach the torque limit"
+    );
+    // (motor frame; its rated speed is 157 rad/s)
+    assert!(
+        plant.servo.speed.abs() < 0.1,
+        "not stalled: {} rad/s",
+        plant.servo.speed
+    );
+    for _ in 0..1_000 {
+        plant.step(-params.speed_max);
+    }
+    println!(
+        "stalled at {stalled:.1} N; 0.1 s of full release: {:.1} N, {:.2} rad/s",
+        plant.cable.tension_distal, plant.servo.speed
+    );
+    assert!(
+        plant.cable.tension_distal < 0.1 * stalled && plant.servo.speed < 0.0,
+        "0.1 s of full release left {} N of {stalled} N",
+        plant.cable.tension_distal
+    );
+}
+
 #[test]
 fn held_motor_position_does_not_drift_under_dithering() {
     let params = PlantParams::default();
