@@ -2,6 +2,8 @@
 
     python -m agents.evaluate runs/ppo_BowdenForceResidual-v0_s0/model.zip --episodes 32
     python -m agents.evaluate baseline:dob_ffpd --env exo_env/BowdenForce-v0 --episodes 32
+    python -m agents.evaluate pretrained:residual_ppo_adaptive \
+        --against baseline:dob_ffpd_adaptive_robust --start 128 --episodes 1408
 
 Episode ``i`` of the test set is a randomised knee-gait episode seeded from 2·10⁹ + i (never
 used in training nor in the training's model selection; ``exo-bench``'s held-out set is the
@@ -10,7 +12,11 @@ same sensor noise (a paired comparison); ``--conditions nominal`` runs the nomin
 same noise seeds. The episodes run in the evaluation layer's batched loop
 (:func:`exo_bench.harness.run_policy`); the report gives force RMSE, max |error| and safety
 terminations, mean with a 95 % Student-t interval over episodes
-(:func:`exo_bench.metrics.mean_ci`: none from a single episode).
+(:func:`exo_bench.metrics.mean_ci`: none from a single episode). ``--start K`` begins at
+episode ``K`` (the benchmark's held-out set is episodes 0–127). ``--against SPEC`` runs a
+second policy (a residual agent's base, say) on the same episodes and reports the paired
+difference episode by episode: its mean and interval, the episodes where the model is worse
+or better by more than ``--by`` N, and its worst episode.
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.models import ModelError
 from exo_bench.harness import (
     BenchError,
@@ -28,6 +36,7 @@ from exo_bench.harness import (
     run_policy,
 )
 from exo_bench.metrics import format_ci, mean_ci, nan_to_none
+from exo_env.seeds import TEST_SEED
 
 
 def load_policy(spec: str, env_id: str | None = None) -> Policy:
@@ -48,17 +57,47 @@ def summary(values: list[float]) -> dict[str, float]:
     return {"mean": mean, "ci95": half}
 
 
-def evaluate(policy: Policy, episodes: int, nominal: bool = False) -> dict[str, Any]:
-    """``policy`` on the first ``episodes`` episodes of the test set (the nominal rig with
-    ``nominal``): RMSE and max |error| summaries, safety terminations, per-episode RMSE."""
-    rows = run_policy(policy, heldout_conditions(episodes, nominal)).rows
+def evaluate(
+    policy: Policy, episodes: int, nominal: bool = False, start: int = 0
+) -> dict[str, Any]:
+    """``policy`` on ``episodes`` episodes of the test set from episode ``start`` (the nominal
+    rig with ``nominal``): RMSE and max |error| summaries, safety terminations, per-episode
+    RMSE."""
+    rows = run_policy(policy, heldout_conditions(episodes, nominal, start)).rows
     rmse = [r["rmse"] for r in rows]
     return {
         "episodes": episodes,
+        "start": start,
         "rmse": summary(rmse),
         "max_error": summary([r["max_error"] for r in rows]),
         "safety_terminations": sum(r["terminated"] for r in rows),
         "per_episode_rmse": rmse,
+    }
+
+
+def paired(result: dict[str, Any], other: dict[str, Any], by: float) -> dict[str, Any]:
+    """Episode by episode, ``result``'s RMSE minus ``other``'s (the same episodes): the mean
+    difference and its interval, how many episodes are worse (better) by more than ``by`` N,
+    and the worst episode."""
+    a = np.asarray(result["per_episode_rmse"], np.float64)
+    b = np.asarray(other["per_episode_rmse"], np.float64)
+    d = a - b
+    mean, half = mean_ci(d)
+    worst = int(np.argmax(d))
+    episode = result["start"] + worst
+    return {
+        "difference": {"mean": mean, "ci95": half},
+        "by": by,
+        "worse": int((d > by).sum()),
+        "better": int((d < -by).sum()),
+        "worst": {
+            "episode": episode,
+            "seed": TEST_SEED + episode,
+            "difference": float(d[worst]),
+            "rmse": float(a[worst]),
+            "rmse_other": float(b[worst]),
+        },
+        "per_episode_rmse": b.tolist(),
     }
 
 
@@ -70,15 +109,33 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--env", help="environment id (checked against the model's)")
     p.add_argument("--conditions", choices=("heldout", "nominal"), default="heldout")
     p.add_argument("--episodes", type=int, default=32)
+    p.add_argument("--start", type=int, default=0, help="first test episode (default 0)")
+    p.add_argument(
+        "--against",
+        metavar="SPEC",
+        help="a second policy on the same episodes, compared episode by episode",
+    )
+    p.add_argument(
+        "--by",
+        type=float,
+        default=0.1,
+        help="with --against: count the episodes worse or better by more than this (N)",
+    )
     p.add_argument("--json", help="write the result here")
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
+    if args.start < 0:
+        p.error(f"--start must be at least 0, got {args.start}")
+    if not (args.by >= 0.0 and np.isfinite(args.by)):
+        p.error(f"--by must be a finite number of newtons ≥ 0, got {args.by}")
     try:
         policy = load_policy(args.model, args.env)
+        other = load_policy(args.against) if args.against else None
     except SystemExit as err:  # a bad spec or model file: a usage error
         p.error(str(err).removeprefix("error: "))
-    result = evaluate(policy, args.episodes, args.conditions == "nominal")
+    nominal = args.conditions == "nominal"
+    result = evaluate(policy, args.episodes, nominal, args.start)
     result.update({"model": args.model, "env_id": policy.env_id, "conditions": args.conditions})
     r = result
     print(
@@ -87,6 +144,19 @@ def main(argv: list[str] | None = None) -> None:
         f"max |error| {r['max_error']['mean']:.2f} N, "
         f"safety terminations {r['safety_terminations']}"
     )
+    if other is not None:
+        o = evaluate(other, args.episodes, nominal, args.start)
+        c = paired(result, o, args.by)
+        w = c["worst"]
+        print(
+            f"against {args.against}: RMSE {format_ci(o['rmse']['mean'], o['rmse']['ci95'], 3)} "
+            f"N; paired difference {format_ci(c['difference']['mean'], c['difference']['ci95'], 3)}"
+            f" N; worse by more than {args.by:g} N in {c['worse']} of {args.episodes} episodes, "
+            f"better in {c['better']}; worst: episode {w['episode']} (seed {w['seed']}), "
+            f"{w['rmse']:.2f} against {w['rmse_other']:.2f} N"
+        )
+        result["against"] = {"model": args.against, **c}
+        result["against"]["difference"] = {k: nan_to_none(v) for k, v in c["difference"].items()}
     if args.json:
         for key in ("rmse", "max_error"):
             result[key] = {k: nan_to_none(v) for k, v in result[key].items()}

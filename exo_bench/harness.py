@@ -87,12 +87,12 @@ class Condition:
         }
 
 
-def heldout_conditions(episodes: int, nominal: bool = False) -> list[Condition]:
+def heldout_conditions(episodes: int, nominal: bool = False, start: int = 0) -> list[Condition]:
     """The held-out test set: ``episodes`` randomised knee-gait episodes seeded ``TEST_SEED + i``
-    (never used in training nor in model selection), or with ``nominal`` the nominal rig with
-    the same noise seeds."""
+    for ``start ≤ i < start + episodes`` (never used in training nor in model selection), or
+    with ``nominal`` the nominal rig with the same noise seeds."""
     group = "nominal" if nominal else "heldout"
-    return [Condition(group, "knee", TEST_SEED + i) for i in range(episodes)]
+    return [Condition(group, "knee", TEST_SEED + i) for i in range(start, start + episodes)]
 
 
 @runtime_checkable

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -656,3 +657,37 @@ def test_packaging_the_best_validation_checkpoint_ships_it_and_says_so(ppo_run, 
     assert f"seed 1: {int(log['timesteps'][best])}" in card
     with pytest.raises(ValueError, match="select must be one of"):
         package([ppo_run], "mine", out, episodes=2, select="last")
+
+
+def test_evaluate_starts_where_asked_and_compares_two_policies_episode_by_episode(tmp_path, capsys):
+    """--start K runs test episodes K, K+1, ... (the same episodes as a longer run from 0);
+    --against pairs a second policy on them: the differences are the two runs' own, a policy
+    against itself differs by nothing, and the worst episode is named by its index and seed."""
+    pd = evaluate.load_policy("baseline:pd")
+    whole = evaluate.evaluate(pd, 3)["per_episode_rmse"]
+    assert evaluate.evaluate(pd, 2, start=1)["per_episode_rmse"] == whole[1:]
+    out = tmp_path / "pair.json"
+    evaluate.main(
+        ["baseline:pd", "--against", "baseline:p", "--start", "1", "--episodes", "2"]
+        + ["--by", "0", "--json", str(out)]
+    )
+    assert "against baseline:p: RMSE" in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    pair = result["against"]
+    p = evaluate.evaluate(evaluate.load_policy("baseline:p"), 3)["per_episode_rmse"]
+    assert pair["per_episode_rmse"] == p[1:]
+    diffs = [a - b for a, b in zip(whole[1:], p[1:], strict=True)]
+    assert pair["worse"] + pair["better"] == 2 and pair["worse"] == sum(d > 0 for d in diffs)
+    worst = max(range(2), key=lambda i: diffs[i])
+    assert pair["worst"]["episode"] == 1 + worst
+    assert pair["worst"]["seed"] == 2_000_000_000 + 1 + worst
+    assert pair["worst"]["difference"] == pytest.approx(diffs[worst], rel=1e-12)
+    same = evaluate.paired(result, {"per_episode_rmse": whole[1:]}, 0.0)
+    assert same["difference"]["mean"] == 0.0 and same["worse"] == same["better"] == 0
+    for flag, value, message in (
+        ("--start", "-1", "--start must be at least 0"),
+        ("--by", "nan", "--by must be a finite number"),
+    ):
+        with pytest.raises(SystemExit) as exit_:
+            evaluate.main(["baseline:pd", "--episodes", "1", flag, value])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
