@@ -35,7 +35,13 @@ from exo_bench.harness import (
     heldout_conditions,
     run_policy,
 )
-from exo_bench.metrics import format_ci, mean_ci, nan_to_none
+from exo_bench.metrics import (
+    EPISODE_MARGIN,
+    episode_differences,
+    format_ci,
+    mean_ci,
+    nan_to_none,
+)
 from exo_env.seeds import TEST_SEED
 
 
@@ -76,29 +82,13 @@ def evaluate(
 
 
 def paired(result: dict[str, Any], other: dict[str, Any], by: float) -> dict[str, Any]:
-    """Episode by episode, ``result``'s RMSE minus ``other``'s (the same episodes): the mean
-    difference and its interval, how many episodes are worse (better) by more than ``by`` N,
-    and the worst episode."""
-    a = np.asarray(result["per_episode_rmse"], np.float64)
-    b = np.asarray(other["per_episode_rmse"], np.float64)
-    d = a - b
-    mean, half = mean_ci(d)
-    worst = int(np.argmax(d))
-    episode = result["start"] + worst
-    return {
-        "difference": {"mean": mean, "ci95": half},
-        "by": by,
-        "worse": int((d > by).sum()),
-        "better": int((d < -by).sum()),
-        "worst": {
-            "episode": episode,
-            "seed": TEST_SEED + episode,
-            "difference": float(d[worst]),
-            "rmse": float(a[worst]),
-            "rmse_other": float(b[worst]),
-        },
-        "per_episode_rmse": b.tolist(),
-    }
+    """Episode by episode, ``result``'s RMSE minus ``other``'s (the same episodes:
+    :func:`exo_bench.metrics.episode_differences`), the worst episode named by its index in the
+    test set and its seed."""
+    c = episode_differences(result["per_episode_rmse"], other["per_episode_rmse"], by)
+    episode = result["start"] + c["worst"].pop("index")
+    c["worst"] = {"episode": episode, "seed": TEST_SEED + episode, **c["worst"]}
+    return {**c, "per_episode_rmse": list(other["per_episode_rmse"])}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -118,8 +108,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--by",
         type=float,
-        default=0.1,
-        help="with --against: count the episodes worse or better by more than this (N)",
+        default=EPISODE_MARGIN,
+        help="with --against: count the episodes worse or better by more than this (N; "
+        f"default {EPISODE_MARGIN:g})",
     )
     p.add_argument("--json", help="write the result here")
     args = p.parse_args(argv)

@@ -308,6 +308,11 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
             "",
             report.markdown_against_base(res, meta["residual_bases"]),
             "",
+            "On the held-out set, episode by episode (agent − its base, the same episodes; "
+            "`exo-evaluate AGENT --against BASE` for other episodes):",
+            "",
+            report.markdown_heldout_against_base(res, meta["residual_bases"]),
+            "",
         ]
     parts += [
         "## Robustness to friction",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -308,3 +309,35 @@ def nan_to_none(value: object) -> object:
     if isinstance(value, float) and math.isnan(value):
         return None
     return value
+
+
+#: An episode counts as worse (better) than another policy's when its RMSE is above (below)
+#: by more than this (N): exo-evaluate's ``--by`` default and the benchmark's held-out table.
+EPISODE_MARGIN = 0.1
+
+
+def episode_differences(
+    rmse: Sequence[float] | np.ndarray, other: Sequence[float] | np.ndarray, by: float
+) -> dict[str, Any]:
+    """Episode by episode, ``rmse − other`` (the same episodes, in order): the mean difference
+    and its 95 % half-width (:func:`mean_ci`), how many episodes are worse (better) by more
+    than ``by``, and the worst one (its index, difference and both RMSEs)."""
+    a = np.asarray(rmse, np.float64)
+    b = np.asarray(other, np.float64)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError(f"need two equal, non-empty lists of RMSEs, got {a.shape} and {b.shape}")
+    d = a - b
+    mean, half = mean_ci(d)
+    worst = int(np.argmax(d))
+    return {
+        "difference": {"mean": mean, "ci95": half},
+        "by": by,
+        "worse": int((d > by).sum()),
+        "better": int((d < -by).sum()),
+        "worst": {
+            "index": worst,
+            "difference": float(d[worst]),
+            "rmse": float(a[worst]),
+            "rmse_other": float(b[worst]),
+        },
+    }

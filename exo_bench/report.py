@@ -15,7 +15,7 @@ import numpy as np
 
 from exo_bench.grid import in_training_range
 from exo_bench.harness import Trace
-from exo_bench.metrics import format_ci, mean_ci
+from exo_bench.metrics import EPISODE_MARGIN, episode_differences, format_ci, mean_ci
 
 #: Column order of the tidy CSV (peak columns follow, as many as the references have).
 COLUMNS = [
@@ -231,6 +231,37 @@ def markdown_against_base(res: Results, bases: dict[str, str]) -> str:
         lines.append(
             f"| {agent} | {base} | {len(deltas)} | {len(worse)} | "
             f"{sum(d.better for d in deltas)} | {listed or '–'} |"
+        )
+    return "\n".join(lines)
+
+
+def markdown_heldout_against_base(res: Results, bases: dict[str, str]) -> str:
+    """For every residual agent (``bases``: agent label → its base's label), its held-out
+    episodes against its base's, episode by episode (:func:`episode_differences`, by
+    :data:`EPISODE_MARGIN`)."""
+    from exo_env.seeds import TEST_SEED
+
+    lines = [
+        "| agent | its base | episodes | Δ RMSE (N) | worse by more than "
+        f"{EPISODE_MARGIN:g} N | better by more than {EPISODE_MARGIN:g} N | the worst episode "
+        "(index: agent / base RMSE) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for agent, base in bases.items():
+        mine = {r["seed"]: r["rmse"] for r in res.select(agent, group="heldout")}
+        theirs = {r["seed"]: r["rmse"] for r in res.select(base, group="heldout")}
+        seeds = sorted(set(mine) & set(theirs))
+        if not seeds:
+            continue
+        c = episode_differences(
+            [mine[s] for s in seeds], [theirs[s] for s in seeds], EPISODE_MARGIN
+        )
+        w = c["worst"]
+        lines.append(
+            f"| {agent} | {base} | {len(seeds)} | "
+            f"{format_ci(c['difference']['mean'], c['difference']['ci95'])} | {c['worse']} | "
+            f"{c['better']} | {seeds[w['index']] - TEST_SEED}: {w['rmse']:.2f} / "
+            f"{w['rmse_other']:.2f} N |"
         )
     return "\n".join(lines)
 

@@ -321,6 +321,35 @@ def test_residual_agents_are_compared_with_their_own_base_per_cell():
     assert "| agent | base | 2 | 1 | 0 | knee, 0.4, 10000: +0.50" in table
 
 
+def test_episode_differences_count_worse_and_better_episodes_and_name_the_worst():
+    c = m.episode_differences([1.0, 2.0, 3.0, 4.0], [1.5, 2.0, 2.95, 3.7], by=0.1)
+    assert c["worse"] == 1 and c["better"] == 1  # +0.3 and −0.5; 0 and +0.05 within 0.1 N
+    assert c["worst"] == {
+        "index": 3,
+        "difference": pytest.approx(0.3),
+        "rmse": 4.0,
+        "rmse_other": 3.7,
+    }
+    assert c["difference"]["mean"] == pytest.approx((-0.5 + 0.0 + 0.05 + 0.3) / 4)
+    assert m.episode_differences([2.0], [2.0], by=0.0)["worse"] == 0
+    with pytest.raises(ValueError, match="two equal, non-empty lists"):
+        m.episode_differences([1.0, 2.0], [1.0], by=0.1)
+
+
+def test_residual_agents_are_compared_with_their_own_base_episode_by_episode_held_out():
+    from exo_bench import report
+    from exo_env.seeds import TEST_SEED
+
+    def held(policy, i, rmse):
+        return {**_row(policy, 0.56, TEST_SEED + i, rmse), "group": "heldout"}
+
+    rows = [held("base", i, 3.0) for i in range(4)]
+    rows += [held("agent", i, r) for i, r in enumerate([2.0, 3.05, 3.4, 2.5])]
+    table = report.markdown_heldout_against_base(report.Results(rows, None), {"agent": "base"})
+    assert "| agent | base | 4 | -0.26 ± " in table
+    assert "| 1 | 2 | 2: 3.40 / 3.00 N |" in table
+
+
 def test_a_residual_agents_base_joins_the_run_and_its_cells_are_reported(tmp_path):
     grid = Grid.from_dict({**TINY, "heldout": 0})
     meta = run_benchmark(["pretrained:residual_ppo"], grid, tmp_path, progress=False)
