@@ -15,7 +15,7 @@ use crate::servo::{Servo, ServoStep};
 
 /// Runs the `L`-lane kernel compiled for the widest vector instructions the processor has, in
 /// its extended build (speed-dependent friction, the servo's feedforward) if `extended` (see
-/// [`extended`]).
+/// [`Plant::extended`]).
 pub(super) fn dispatch<const L: usize>(
     plants: &mut [Option<&mut Plant>; L],
     commands: &[f64; L],
@@ -350,7 +350,7 @@ impl Work {
 
 /// Steps the plants in the leading `Some` slots by `steps` physics steps under `commands`, in
 /// lockstep; `extended` where the friction of any of them depends on speed or any has a servo
-/// feedforward (see [`extended`]).
+/// feedforward (see [`Plant::extended`]).
 #[inline(always)]
 pub(super) fn run_lanes<const L: usize>(
     slots: &mut [Option<&mut Plant>; L],
