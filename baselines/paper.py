@@ -24,9 +24,11 @@ or implies, with as few of the paper's numbers as possible:
 
 The paper's numbers used: b̂ = 198.1 1/s (Eq. 27; model.md), the 5 ms delay of the actual loop
 (section 4.4; also the rig's nominal ``loop_delay``) and PID/PID's 0.1 s lag (section 4.3).
-Every other row of ``docs/reproduction.md`` is a prediction. The named rigs ``paper`` (β),
-``viscous`` (c_v) and ``stiction`` (c_v with the static friction ρ_s) also fit their friction to
-the FFPD experiment (:func:`speed_dependence`, :func:`viscous_drag`, :func:`stiction`).
+Every other row of ``docs/reproduction.md`` is a prediction. The named rigs ``paper`` (β) and
+``viscous`` (c_v) also fit their friction to the FFPD experiment (:func:`speed_dependence`,
+:func:`viscous_drag`); ``stiction`` (c_v with the static friction ρ_s) fits it to the PD run
+instead, which no row judges (:data:`PD_RUN`, :func:`baselines.stiction.stiction`), so that the
+rows of the paper's own controllers stay predictions there.
 
     python -m baselines.paper [--out docs/paper_presets.md]
 
@@ -56,6 +58,9 @@ PID_PID_LAG = 0.1
 DIGITS = 3
 #: The slow-pull friction share the rig must keep (paper 4.2, Fig. 8: 43 %) and its tolerance.
 FRICTION_SHARE, FRICTION_TOLERANCE = 0.43, 0.03
+#: The paper's PD run (section 4.4), which no row judges: its lag (FFPD's 0.06 s is "40 % less",
+#: DOB+FFPD's 0.07 s "30 % less") and both fast peaks ("from 7 N to 38 N", "from 7 N to 80 N").
+PD_RUN = {"lag": 0.1, "fast1_response": 7.0, "fast2_response": 7.0}
 #: Largest speed dependence the validated parameter range allows (s/m).
 BETA_MAX = 10.0
 #: Largest viscous drag of the sheath the calibration of the ``viscous`` rig searches (N·s/m):
@@ -146,6 +151,16 @@ def ffpd_misfit_on(rig: dict[str, float]) -> float:
     m = knee_metrics(knee_trace("ffpd_paper", K1, rig=rig))
     pairs = ((m["lag"], 0.06), (m["fast1_response"], 38.0), (m["fast2_response"], 14.0))
     return float(sum(np.log(sim / paper) ** 2 for sim, paper in pairs))
+
+
+def pd_misfit_on(rig: dict[str, float]) -> float:
+    """Sum of squared log ratios of the PD run's figures (lag, both fast peaks) to the paper's
+    (:data:`PD_RUN`) with the paper preset ``pd_paper`` on the nominal rig with ``rig``'s
+    overrides."""
+    from baselines.reproduce import K1, knee_metrics, knee_trace
+
+    m = knee_metrics(knee_trace("pd_paper", K1, rig=rig))
+    return float(sum(np.log(m[k] / v) ** 2 for k, v in PD_RUN.items()))
 
 
 def _within_share(share, upper: float) -> float:

@@ -367,19 +367,29 @@ def _metrics_line(label: str, x: dict[str, float]) -> str:
     )
 
 
-#: The parameter each named rig fits to the FFPD experiment (docs/paper_presets.md).
-FITTED = {"paper": "β", "viscous": "c_v", "stiction": "c_v and ρ_s"}
+#: What each named rig fits to the paper (docs/paper_presets.md): the parameter, and the run
+#: it is fitted to — the FFPD experiment (lag, both fast peaks) or the PD run, which no row
+#: judges (:data:`baselines.paper.PD_RUN`).
+FITTED = {
+    "paper": ("β", "the FFPD experiment"),
+    "viscous": ("c_v", "the FFPD experiment"),
+    "stiction": ("c_v and ρ_s", "the PD run"),
+}
 
 
 def roles(rig: str) -> tuple[str, ...]:
-    """What each row is to the calibration on rig ``rig``: on the ``paper``, ``viscous`` and
-    ``stiction`` rigs the speed dependence of the friction (β, c_v; with the static friction
-    ρ_s) is fitted to the FFPD experiment (docs/paper_presets.md)."""
+    """What each row is to the calibration on rig ``rig``: on the ``paper`` and ``viscous`` rigs
+    the speed dependence of the friction (β, c_v) is fitted to the FFPD experiment, whose rows
+    are then calibration targets; the ``stiction`` rig's drag and static friction are fitted to
+    the PD run, which no row judges, so its rows stay predictions (docs/paper_presets.md)."""
     if rig == "nominal":
         return ROLES
-    name = FITTED[rig]
+    name, run = FITTED[rig]
+    first = ROLES[0] + f" and the bound on {name}"
+    if run != "the FFPD experiment":
+        return (first, *ROLES[1:])
     fitted = f"calibration ({name}, with the FFPD figures)"
-    return (ROLES[0] + f" and the bound on {name}", ROLES[1], fitted, fitted, *ROLES[4:])
+    return (first, ROLES[1], fitted, fitted, *ROLES[4:])
 
 
 def rows_shown(runs: Runs, rig_name: str = "nominal") -> tuple[int, int]:
@@ -399,10 +409,29 @@ def report(
     row_roles = roles(rig_name)
     same, predicted = rows_shown(runs, rig_name)
     numbers = paper_numbers(runs)
-    if rig_name != "nominal":
+    fit = FITTED.get(rig_name)
+    if fit and fit[1] == "the FFPD experiment":
         numbers = [
-            (q, p, sim, f"calibration ({FITTED[rig_name]})" if q.startswith("FFPD") else role)
+            (q, p, sim, f"calibration ({fit[0]})" if q.startswith("FFPD") else role)
             for q, p, sim, role in numbers
+        ]
+    calibration = []
+    if fit:
+        from baselines.paper import PD_RUN
+
+        pd = runs.metrics["pd"]
+        calibration = [
+            f"- **the rig's friction**: {fit[0]} fitted to {fit[1]} of the paper (section 4.4;",
+            "  `docs/paper_presets.md`)"
+            + (
+                "; its two rows are then calibration targets."
+                if fit[1] == "the FFPD experiment"
+                else f", which no row judges: there PD lags by {1000 * pd['lag']:.0f} ms and "
+                f"reaches {pd['fast1_response']:.0f} N and {pd['fast2_response']:.0f} N on the "
+                f"fast peaks (paper: about {PD_RUN['lag']:g} s, {PD_RUN['fast1_response']:g} N and "
+                f"{PD_RUN['fast2_response']:g} N). The lag rows compare with this "
+                "calibrated PD."
+            ),
         ]
     m = runs.metrics
     lines = [
@@ -417,6 +446,7 @@ def report(
         "  are judged on these: what the paper did;",
         "- **the tuned presets** (`docs/baselines.md`): least tracking error on the simulated rig,",
         "  what the rig can do.",
+        *calibration,
         "",
         "## The paper's claims against the simulation (paper presets)",
         "",

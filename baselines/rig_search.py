@@ -176,14 +176,10 @@ def k1_k2_decomposition() -> list[tuple[str, dict[str, float], dict[str, float]]
     return out
 
 
-#: The paper's PD run (section 4.4), which no row judges: its lag (FFPD's 0.06 s is "40 % less",
-#: DOB+FFPD's 0.07 s "30 % less") and both fast peaks ("from 7 N to 38 N", "from 7 N to 80 N").
-PD_RUN = {"lag": 0.1, "fast1_response": 7.0, "fast2_response": 7.0}
-
-
 def pd_misfit(result: dict) -> float:
-    """Sum of squared log ratios of a rig's PD run to the paper's (:data:`PD_RUN`)."""
-    return float(sum(np.log(result["pd"][k] / v) ** 2 for k, v in PD_RUN.items()))
+    """Sum of squared log ratios of a rig's PD run to the paper's
+    (:data:`baselines.paper.PD_RUN`), as :func:`baselines.paper.pd_misfit_on` on that rig."""
+    return float(sum(np.log(result["pd"][k] / v) ** 2 for k, v in paper.PD_RUN.items()))
 
 
 def draw(rng: np.random.Generator) -> dict[str, float]:
@@ -238,7 +234,7 @@ def evaluate(rig: dict[str, float]) -> dict:
             "numbers": [float("nan")] * len(LABELS),
             "within": [False] * len(LABELS),
             "labels": list(LABELS),
-            "pd": {k: float("nan") for k in PD_RUN},
+            "pd": {k: float("nan") for k in paper.PD_RUN},
             "rmse_k1_k2": [float("nan"), float("nan")],
             "ended_early": True,
         }
@@ -250,7 +246,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         "numbers": [float(sim) for _, _, sim, _ in numbers],
         "within": [abs(sim / p - 1.0) <= 0.3 for _, p, sim, _ in numbers],
         "labels": list(LABELS),
-        "pd": {k: float(runs.metrics["pd"][k]) for k in PD_RUN},
+        "pd": {k: float(runs.metrics["pd"][k]) for k in paper.PD_RUN},
         "rmse_k1_k2": [float(runs.metrics[k]["rmse"]) for k in ("dob_ffpd_k1", "dob_ffpd_k2")],
     }
 

@@ -1,7 +1,7 @@
 """Static friction of the sheath above its sliding friction (``friction_static_ratio`` ρ_s)
 in the calibration of docs/paper_presets.md: what the slow pull's 43 % allows on the nominal rig
 (:func:`static_friction`), and the ``stiction`` rig, the sheath's viscous drag and its static
-friction fitted together to the FFPD experiment (:func:`stiction`). ``python -m baselines.paper``
+friction fitted together to the paper's PD run (:func:`stiction`). ``python -m baselines.paper``
 writes both sections of the report.
 """
 
@@ -11,7 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from baselines.paper import FRICTION_SHARE, FRICTION_TOLERANCE, ffpd_misfit_on
+from baselines.paper import (
+    FRICTION_SHARE,
+    FRICTION_TOLERANCE,
+    PD_RUN,
+    ffpd_misfit_on,
+    pd_misfit_on,
+)
 from exo_env import nominal_params
 
 #: The ratios ρ_s of the sheath's static to its sliding friction (``friction_static_ratio``)
@@ -87,11 +93,14 @@ STICTION_RATIOS = tuple(1.0 + 0.25 * i for i in range(9))
 
 def stiction() -> tuple[dict[str, float], list[dict[str, float]]]:
     """The ``stiction`` rig and its grid: the sheath's viscous drag and static friction fitted
-    together, as c_v alone is for the ``viscous`` rig, to the FFPD experiment (lag and both fast
-    peaks), over the pairs of :data:`STICTION_DRAGS` × :data:`STICTION_RATIOS` whose slow pull
-    keeps 43 ± 3 % of the tension (the drag damps the slow pull's stick-slip, so with it a
-    static friction that breaks the share on the nominal rig can keep it). Each grid entry has
-    the pair, its share and, where the share is kept, its misfit."""
+    together to the paper's PD run (its lag and both fast peaks, :data:`baselines.paper.PD_RUN`,
+    a run no row of the reproduction judges), over the pairs of :data:`STICTION_DRAGS` ×
+    :data:`STICTION_RATIOS` whose slow pull keeps 43 ± 3 % of the tension (the drag damps the
+    slow pull's stick-slip, so with it a static friction that breaks the share on the nominal
+    rig can keep it). Fitting the conventional controllers' runs (P, PD) leaves the rows of the
+    paper's own controllers (FFPD, DOB+FFPD) as predictions. Each grid entry has the pair, its
+    share and, where the share is kept, its PD misfit (``pd_misfit``) and, as a check, the
+    misfit of the FFPD experiment the ``viscous`` rig is fitted to (``ffpd_misfit``)."""
     from baselines.reproduce import friction_loss, friction_trace
 
     grid = []
@@ -99,54 +108,120 @@ def stiction() -> tuple[dict[str, float], list[dict[str, float]]]:
         for ratio in STICTION_RATIOS:
             rig = {"friction_viscous": drag, "friction_static_ratio": ratio}
             share = friction_loss(friction_trace(rig=rig))["loss_at_peak"]
-            entry = {**rig, "share": share, "misfit": float("nan")}
+            entry = {**rig, "share": share, "pd_misfit": np.nan, "ffpd_misfit": np.nan}
             if abs(share - FRICTION_SHARE) <= FRICTION_TOLERANCE:
-                entry["misfit"] = ffpd_misfit_on(rig)
+                entry["pd_misfit"] = pd_misfit_on(rig)
+                entry["ffpd_misfit"] = ffpd_misfit_on(rig)
             grid.append(entry)
-    kept = [e for e in grid if np.isfinite(e["misfit"])]
-    best = min(kept, key=lambda e: e["misfit"])
+    kept = [e for e in grid if np.isfinite(e["pd_misfit"])]
+    best = min(kept, key=lambda e: e["pd_misfit"])
     return {k: best[k] for k in ("friction_viscous", "friction_static_ratio")}, grid
+
+
+def _span(shares) -> str:
+    """A range of shares in per cent, one figure where both ends round alike."""
+    low, high = (f"{100 * f(shares):.0f}" for f in (min, max))
+    return f"{low} %" if low == high else f"{low}–{high} %"
+
+
+def gait_loss(rig: dict[str, float]) -> dict[str, float]:
+    """The share of the motor-side tension lost at its peak (:func:`baselines.reproduce.
+    friction_loss`, the slow pull's definition) over gait cycles 2–3 of the knee profile with
+    spring k1, for each of the paper presets ``pd_paper``, ``ffpd_paper`` and ``dob_ffpd_paper``
+    on the nominal rig with ``rig``'s overrides: the friction at the gait's speeds, against the
+    paper's "more than half of the motor torque is used to overcome the Bowden cable's friction
+    when the speed increases" (its section 1, ref. [18])."""
+    from baselines import reproduce as rep
+
+    start, end = (rep.PERIOD * c for c in (rep.CYCLES[0], rep.CYCLES[-1] + 1))
+    out = {}
+    for preset in ("pd_paper", "ffpd_paper", "dob_ffpd_paper"):
+        trace = rep.knee_trace(preset, rep.K1, rig=rig)
+        inside = (trace["time"] >= start) & (trace["time"] < end)
+        cycles = {k: np.asarray(trace[k])[inside] for k in ("tension_motor", "force")}
+        out[preset] = rep.friction_loss(cycles)["loss_at_peak"]
+    return out
 
 
 def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list[str]:
     """The report's section on the ``stiction`` rig (:func:`stiction`)."""
-    kept = sorted((e for e in grid if np.isfinite(e["misfit"])), key=lambda e: e["misfit"])
+    from baselines import reproduce as rep
+    from exo_env import rig_params
+
+    kept = sorted((e for e in grid if np.isfinite(e["pd_misfit"])), key=lambda e: e["pd_misfit"])
     drag, ratio = rig["friction_viscous"], rig["friction_static_ratio"]
     edge = [
         e
         for e in grid
         if e["friction_viscous"] == drag
         and e["friction_static_ratio"] > ratio
-        and not np.isfinite(e["misfit"])
+        and not np.isfinite(e["pd_misfit"])
     ]
+    check = min(kept, key=lambda e: e["ffpd_misfit"])
+    runs = {
+        name: rep.run_all(rig=rig_params(name), sweep=False) for name in ("stiction", "nominal")
+    }
+    pd = runs["stiction"].metrics["pd"]
+
+    def shown(e: dict[str, float]) -> str:
+        pair = {k: e[k] for k in ("friction_viscous", "friction_static_ratio")}
+        return "".join("✓" if r[3] else "·" for r in rep.comparison_rows(rep.run_all(pair, False)))
+
+    alike = sum(shown(e).count("✓") == shown(kept[0]).count("✓") for e in kept[:10])
     lines = [
         "",
         "## The `stiction` rig: a sheath that drags the sliding cable and holds the resting one",
         "",
         "`exo_env.rig_params('stiction')` is the nominal rig with the sheath's viscous drag",
-        "`friction_viscous` and its static friction `friction_static_ratio` fitted together, as",
-        "c_v alone is for the `viscous` rig, to the FFPD experiment (lag and both fast peaks",
-        "against 0.06 s, 38 N and 14 N), over the pairs c_v ∈ "
+        "`friction_viscous` and its static friction `friction_static_ratio` fitted together to",
+        "the paper's PD run (section 4.4), which no row of the reproduction judges: it lags by",
+        f"about {PD_RUN['lag']:g} s (FFPD's 0.06 s is 40 % less, DOB+FFPD's 0.07 s 30 % less) and",
+        f'answers both fast peaks with {PD_RUN["fast1_response"]:g} N ("from 7 N to 38 N", '
+        '"from 7 N to 80 N"). Least squares of the log ratios of',
+        "`pd_paper`'s lag and fast peaks to these, over the pairs c_v ∈ "
         f"{{{STICTION_DRAGS[0]:g}, {STICTION_DRAGS[1]:g}, …, {STICTION_DRAGS[-1]:g}}} N·s/m "
         "× ρ_s ∈ "
         f"{{{', '.join(f'{r:g}' for r in STICTION_RATIOS)}}} whose slow pull keeps "
         f"{100 * FRICTION_SHARE:.0f} ± {100 * FRICTION_TOLERANCE:.0f} %",
         f"of the tension ({len(kept)} of {len(grid)}: the drag damps the slow pull's",
         "stick-slip, so with it the static friction can stay above the onset that breaks the",
-        "share on the nominal rig). The ten least misfits:",
+        "share on the nominal rig). The conventional controllers' runs (P, PD) calibrate the",
+        "physics; every row of the paper's own controllers (FFPD, DOB+FFPD) is a prediction. The",
+        "ten least misfits, with the FFPD experiment's misfit (lag and both fast peaks against",
+        "0.06 s, 38 N and 14 N, the `viscous` rig's calibration) beside them as a check, and the",
+        "rows each pair shows (✓, in the reproduction's order):",
         "",
-        "| c_v (N·s/m) | ρ_s | slow-pull share | misfit |",
-        "|---|---|---|---|",
+        "| c_v (N·s/m) | ρ_s | slow-pull share | PD misfit | FFPD misfit | rows shown |",
+        "|---|---|---|---|---|---|",
         *[
             f"| {e['friction_viscous']:g} | {e['friction_static_ratio']:g} | "
-            f"{100 * e['share']:.1f} % | {e['misfit']:.3f} |"
+            f"{100 * e['share']:.1f} % | {e['pd_misfit']:.3f} | {e['ffpd_misfit']:.3f} | "
+            f"{shown(e)} |"
             for e in kept[:10]
         ],
         "",
         f"The least is at c_v = {drag:g} N·s/m, ρ_s = {ratio:g}, against "
-        f"{min(e['misfit'] for e in kept if e['friction_static_ratio'] == 1.0):.3f} for the best",
-        "drag without static friction. The misfit is rough in ρ_s: the cable either sticks at a",
-        "reversal of the knee profile or it does not, and the FFPD figures jump with it.",
+        f"{min(e['pd_misfit'] for e in kept if e['friction_static_ratio'] == 1.0):.3f} for the "
+        "best drag without static friction. There PD lags by "
+        f"{1000 * pd['lag']:.0f} ms and reaches {pd['fast1_response']:.0f} N and "
+        f"{pd['fast2_response']:.0f} N on the fast peaks: the fit moves PD towards the paper's",
+        "run but stays far from it (the model's PD follows the fast peaks far better than the",
+        "paper's). The misfit is rough in ρ_s: the cable either sticks at a reversal of the knee",
+        "profile or it does not, and the figures jump with it: "
+        + (
+            "of the ten least misfits only the least shows this many rows."
+            if alike == 1
+            else f"{alike} of the ten least misfits show as many rows as the least."
+        )
+        + " Fitted to the FFPD experiment",
+        "instead, the least FFPD misfit on the same grid is at c_v = "
+        f"{check['friction_viscous']:g} N·s/m, ρ_s = {check['friction_static_ratio']:g} ("
+        + (
+            "the same pair: the two calibrations, on disjoint subsets of the paper's numbers, agree"
+            if check["friction_viscous"] == drag and check["friction_static_ratio"] == ratio
+            else "another pair: the two calibrations disagree"
+        )
+        + ").",
     ]
     if edge:
         nxt = min(edge, key=lambda e: e["friction_static_ratio"])
@@ -155,13 +230,27 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
             f" the slow pull sticks and slips and loses {100 * nxt['share']:.0f} %, as β's fit",
             "runs into the friction share.",
         ]
-    (shown, predicted), (shown0, predicted0) = rows_shown("stiction"), rows_shown("nominal")
+    fast, plain = (
+        gait_loss(r) for r in (rig, {"friction_viscous": 0.0, "friction_static_ratio": 1.0})
+    )
+    lines += [
+        "",
+        "Not fitted either: at the gait's speeds the friction takes "
+        f"{_span(fast.values())} of the motor-side "
+        "tension at its peak under PD, FFPD and DOB+FFPD (the slow pull's measure, over gait",
+        f"cycles 2–3; {_span(plain.values())} on the "
+        "nominal rig, whose capstan law does not see speed): the paper's \"more than half of the",
+        "motor torque is used to overcome the Bowden cable's friction when the speed increases\"",
+        "(its section 1, ref. [18]).",
+    ]
+    (shown1, predicted), (shown0, predicted0) = (
+        rep.rows_shown(runs[name], name) for name in ("stiction", "nominal")
+    )
     lines += [
         "",
         f"**Default rig, by evidence**: with the paper presets it shows the paper's effect in "
-        f"{shown} of the 7 rows, {predicted} of them as predictions, against {shown0} and "
-        f"{predicted0} on the nominal rig (docs/stiction_rig/reproduction.md; its FFPD rows are "
-        "calibration targets, like the `viscous` rig's). "
+        f"{shown1} of the 7 rows, {predicted} of them as predictions, against {shown0} and "
+        f"{predicted0} on the nominal rig (docs/stiction_rig/reproduction.md). "
         + (
             "It predicts more rows than the nominal rig."
             if predicted > predicted0
@@ -172,16 +261,6 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
         ),
     ]
     return lines
-
-
-def rows_shown(rig: str) -> tuple[int, int]:
-    """How many of the reproduction's rows show the paper's effect on the named rig ``rig``
-    with the paper presets, and how many of those are predictions there
-    (:func:`baselines.reproduce.rows_shown`)."""
-    from baselines import reproduce as rep
-    from exo_env import rig_params
-
-    return rep.rows_shown(rep.run_all(rig=rig_params(rig), sweep=False), rig)
 
 
 def static_report(static: list[dict[str, Any]]) -> list[str]:

@@ -115,12 +115,13 @@ def test_the_stiction_rig_is_what_its_calibration_gives():
 
     rig, grid = stiction.stiction()
     assert rig_params("stiction") == rig
-    kept = [e for e in grid if e["misfit"] == e["misfit"]]
-    share = next(e["share"] for e in grid if all(e[k] == v for k, v in rig.items()))
-    assert abs(share - paper.FRICTION_SHARE) <= paper.FRICTION_TOLERANCE
-    assert min(e["misfit"] for e in kept) == next(
-        e["misfit"] for e in kept if all(e[k] == v for k, v in rig.items())
-    )
-    # It fits the FFPD experiment better than any drag without static friction.
-    plain = [e["misfit"] for e in kept if e["friction_static_ratio"] == 1.0]
-    assert min(e["misfit"] for e in kept) < min(plain)
+    kept = [e for e in grid if e["pd_misfit"] == e["pd_misfit"]]
+    at = next(e for e in grid if all(e[k] == v for k, v in rig.items()))
+    assert abs(at["share"] - paper.FRICTION_SHARE) <= paper.FRICTION_TOLERANCE
+    assert at["pd_misfit"] == min(e["pd_misfit"] for e in kept)
+    assert at["pd_misfit"] == pytest.approx(paper.pd_misfit_on(rig))
+    # It fits the PD run better than any drag without static friction ...
+    plain = [e["pd_misfit"] for e in kept if e["friction_static_ratio"] == 1.0]
+    assert at["pd_misfit"] < min(plain)
+    # ... and the FFPD experiment, fitted instead (the check), picks the same pair.
+    assert at["ffpd_misfit"] == min(e["ffpd_misfit"] for e in kept)

@@ -76,3 +76,28 @@ def test_window_lag_of_a_delayed_sine():
 def test_friction_loss_at_the_peak():
     trace = {"tension_motor": np.array([1.0, 10.0, 4.0]), "force": np.array([1.0, 6.0, 4.0])}
     assert reproduce.friction_loss(trace)["loss_at_peak"] == pytest.approx(0.4)
+
+
+def test_a_rig_fitted_to_the_pd_run_keeps_every_controller_row_a_prediction():
+    # The `stiction` rig's friction is fitted to the PD run, which no row judges; the `paper`
+    # and `viscous` rigs' to the FFPD experiment, whose two rows then are calibration targets.
+    assert reproduce.roles("stiction")[2:] == ("prediction",) * 5
+    for rig in ("paper", "viscous"):
+        assert [r.startswith("calibration") for r in reproduce.roles(rig)[2:]] == [
+            True,
+            True,
+            False,
+            False,
+            False,
+        ]
+    assert reproduce.roles("nominal").count("prediction") == 5
+
+
+def test_the_friction_at_the_gaits_speeds_is_the_slow_pulls_on_the_capstan_law():
+    # docs/paper_presets.md: the knee profile loses the slow pull's 43 % on the nominal rig,
+    # whose capstan law has no speed in it, and more than half on the `stiction` rig.
+    from baselines import stiction
+
+    plain = stiction.gait_loss({})
+    assert all(abs(share - 0.43) < 0.02 for share in plain.values()), plain
+    assert min(stiction.gait_loss(rig_params("stiction")).values()) > 0.5

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines import reproduce, rig_search
+from baselines import paper, reproduce, rig_search
 
 
 def test_drawn_rigs_stay_in_the_open_ranges_and_are_valid_parameters():
@@ -73,4 +73,4 @@ def test_the_command_writes_the_report_its_figure_and_every_rigs_results(tmp_pat
     assert (tmp_path / "figures" / "search.png").exists()
     lines = (tmp_path / "rigs.jsonl").read_text().splitlines()
     assert len(lines) == 3
-    assert rig_search.pd_misfit({"pd": dict(rig_search.PD_RUN)}) == 0.0
+    assert rig_search.pd_misfit({"pd": dict(paper.PD_RUN)}) == 0.0

@@ -179,8 +179,9 @@ pub const N_PARAMS: usize = PARAM_SPECS.len();
 /// has its least inside that range); the capstan law itself stays speed-independent.
 ///
 /// `stiction`: the nominal rig with the sheath's viscous drag and its static friction above the
-/// sliding friction (`friction_static_ratio`) fitted together the same way, on a grid of the
-/// pairs that keep the slow pull's 43 ± 3 %.
+/// sliding friction (`friction_static_ratio`) fitted together to the paper's PD run (its lag and
+/// fast peaks, which no row of the reproduction judges), on a grid of the pairs that keep the
+/// slow pull's 43 ± 3 %; the FFPD experiment, fitted instead, gives the same pair.
 pub const RIGS: &[(&str, &[(&str, f64)])] = &[
     ("nominal", &[]),
     ("paper", &[("friction_speed_coeff", 8.9)]),
