@@ -11,7 +11,10 @@ with the model's values for the episode's parameters:
   of the episode (three gait cycles: the dead band is seen once per force peak).
 
     python -m baselines.identification [--episodes 128] [--preset dob_ffpd_adaptive_robust]
-        [--out docs/identification.md]
+        [--rig nominal] [--out docs/identification.md]
+
+``--rig`` fixes a named rig's parameters (:func:`exo_env.rig_params`) over the randomised
+others, as exo-bench's ``--rig``; the model's values compared with stay the capstan law's.
 """
 
 from __future__ import annotations
@@ -50,9 +53,10 @@ class Errors:
     mu_theta: np.ndarray
 
 
-def estimate_errors(preset: str, episodes: int) -> Errors:
+def estimate_errors(preset: str, episodes: int, rig: str = "nominal") -> Errors:
     """Relative errors of the estimates, per episode (stiffness after the first gait cycle, the
-    friction's at the episode's end)."""
+    friction's at the episode's end), on the named rig ``rig`` (:func:`exo_env.rig_params`: its
+    parameters fixed over the randomised others, as exo-bench's ``--rig``)."""
     stiffness, width, mu_theta = [], [], []
     for i in range(episodes):
         env = gym.make(
@@ -60,6 +64,7 @@ def estimate_errors(preset: str, episodes: int) -> Errors:
             observe_stiffness=True,
             observe_friction=True,
             randomize=True,
+            params=exo_env.rig_params(rig),
         )
         names = env.unwrapped.observation_names
         scales = env.unwrapped.observation_scales
@@ -94,7 +99,8 @@ def _row(label: str, errors: np.ndarray) -> str:
     )
 
 
-def report(preset: str, errors: Errors) -> str:
+def report(preset: str, errors: Errors, rig: str = "nominal") -> str:
+    where = "" if rig == "nominal" else f" on the `{rig}` rig's parameters"
     return "\n".join(
         [
             "# Online identification on the held-out episodes",
@@ -102,7 +108,8 @@ def report(preset: str, errors: Errors) -> str:
             "Produced by `python -m baselines.identification`: the estimates of",
             "`observe_stiffness` and `observe_friction` (the estimators of",
             "`rust/exo_core/src/control/estimator.rs` and `hysteresis.rs`, docs/controllers.md)",
-            f"on {len(errors.stiffness)} held-out randomised knee episodes under `{preset}`,",
+            f"on {len(errors.stiffness)} held-out randomised knee episodes{where} under "
+            f"`{preset}`,",
             "against the model's values for each episode's parameters: the loading-branch",
             "stiffness `(e^{μΘ}/k_1 + 1/k_2)^{-1}` at the end of the first gait cycle; the",
             "friction's dead band per newton of reversal force `2 sinh(μΘ)/k_1`, and `μΘ` read",
@@ -129,11 +136,12 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=128)
     parser.add_argument("--preset", default="dob_ffpd_adaptive_robust")
+    parser.add_argument("--rig", default="nominal", choices=exo_env.rig_names())
     parser.add_argument("--out", type=Path, default=Path("docs/identification.md"))
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
-    text = report(args.preset, estimate_errors(args.preset, args.episodes))
+    text = report(args.preset, estimate_errors(args.preset, args.episodes, args.rig), args.rig)
     args.out.write_text(text)
     print(text)
 

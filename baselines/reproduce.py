@@ -378,10 +378,8 @@ FITTED = {
 
 
 def roles(rig: str) -> tuple[str, ...]:
-    """What each row is to the calibration on rig ``rig``: on the ``paper`` and ``viscous`` rigs
-    the speed dependence of the friction (β, c_v) is fitted to the FFPD experiment, whose rows
-    are then calibration targets; the ``stiction`` rig's drag and static friction are fitted to
-    the PD run, which no row judges, so its rows stay predictions (docs/paper_presets.md)."""
+    """What each row is to the calibration on rig ``rig`` (:data:`FITTED`): a rig fitted to the
+    FFPD experiment makes its two rows calibration targets; the PD run is judged by no row."""
     if rig == "nominal":
         return ROLES
     name, run = FITTED[rig]

@@ -246,19 +246,44 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
     (shown1, predicted), (shown0, predicted0) = (
         rep.rows_shown(runs[name], name) for name in ("stiction", "nominal")
     )
+    from baselines.identification import estimate_errors
+
+    episodes, preset = 128, "dob_ffpd_adaptive_robust"
+    held = {
+        name: np.abs(estimate_errors(preset, episodes, name).stiffness)
+        for name in ("stiction", "nominal")
+    }
+    holds = bool(np.all(held["stiction"] < 0.1))
+    verdict = (
+        "It predicts fewer rows than the nominal rig or as many, so the nominal rig stays the "
+        "default"
+        if predicted <= predicted0
+        else "It predicts more rows than the nominal rig"
+        + (
+            ", and the adaptive presets' stiffness estimate holds on it: it is the rig to make "
+            "the default"
+            if holds
+            else ", the first condition for the default. But the controllers the benchmark "
+            "judges by do not hold on it: the adaptive presets' online stiffness estimate (the "
+            "K̂ of the best deployable classical controller, `dob_ffpd_adaptive_robust`, the "
+            "adaptive residual agent's base) is within 10 % of the loading branch's after "
+            f"one gait cycle on {100 * np.mean(held['stiction'] < 0.1):.0f} % of the "
+            f"{episodes} held-out episodes with the rig's drag and static friction (median error "
+            f"{100 * np.median(held['stiction']):.0f} %; on the nominal rig "
+            f"{100 * np.mean(held['nominal'] < 0.1):.0f} %, median "
+            f"{100 * np.median(held['nominal']):.1f} %; `python -m baselines.identification "
+            "--rig stiction`): its secants read the drag and the sticking as a softer load "
+            "path. So the nominal rig stays the default until the estimators model the "
+            "sheath's drag and static friction"
+        )
+    )
     lines += [
         "",
         f"**Default rig, by evidence**: with the paper presets it shows the paper's effect in "
         f"{shown1} of the 7 rows, {predicted} of them as predictions, against {shown0} and "
-        f"{predicted0} on the nominal rig (docs/stiction_rig/reproduction.md). "
-        + (
-            "It predicts more rows than the nominal rig."
-            if predicted > predicted0
-            else "It does not predict more rows than the nominal rig, so the nominal rig stays "
-            "the default and `stiction` ships as a named variant "
-            "(`params=exo_env.rig_params('stiction')`, "
-            "`python -m baselines.reproduce --rig stiction`)."
-        ),
+        f"{predicted0} on the nominal rig (docs/stiction_rig/reproduction.md). {verdict}; "
+        "`stiction` ships as a named variant (`params=exo_env.rig_params('stiction')`, "
+        "`python -m baselines.reproduce --rig stiction`, `exo-bench --rig stiction`).",
     ]
     return lines
 

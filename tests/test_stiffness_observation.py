@@ -6,6 +6,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 import exo_env  # noqa: F401
 from baselines import make_policy
@@ -73,3 +74,17 @@ def test_docs_identification_md_matches_a_rerun():
     doc = Path(__file__).resolve().parent.parent / "docs" / "identification.md"
     errors = identification.estimate_errors("dob_ffpd_adaptive_robust", 128)
     assert identification.report("dob_ffpd_adaptive_robust", errors) == doc.read_text()
+
+
+def test_a_named_rig_reaches_the_estimates_and_the_stiction_rigs_drag_misleads_them():
+    # docs/paper_presets.md holds the `stiction` rig back from the default with this: its
+    # drag and static friction leave the stiffness estimate far from the loading branch's.
+    from baselines import identification
+
+    preset = "dob_ffpd_adaptive_robust"
+    plain = np.abs(identification.estimate_errors(preset, 8).stiffness)
+    sticky = np.abs(identification.estimate_errors(preset, 8, "stiction").stiffness)
+    assert plain.max() < 0.1
+    assert np.median(sticky) > 0.1
+    with pytest.raises(ValueError, match="stiktion"):
+        identification.estimate_errors(preset, 1, "stiktion")
