@@ -12,9 +12,13 @@ With ``--robust`` the objective is instead the mean RMSE over 32 randomised knee
 (every parameter drawn from the training ranges) seeded from the validation block
 (``exo_env.seeds.VALIDATION_SEED + i``, never the test block the benchmark reports on), from
 the nominal tuning as the start; the results are the ``<preset>_robust`` presets, written to
-``docs/baselines_robust.md``.
+``docs/baselines_robust.md``. With ``--robust --rig NAME`` the episodes have the named rig's
+parameters (:func:`exo_env.rig_params`, fixed over the randomised others, as exo-bench's
+``--rig``) and the search starts from the ``_robust`` tuning: what an engineer who has the rig
+would deploy on it, the ``<preset>_<rig>`` presets, written to ``docs/<rig>_rig/baselines.md``.
 
-    python -m baselines.tune [--presets p pd ...] [--passes 3] [--robust] [--out PATH]
+    python -m baselines.tune [--presets p pd ...] [--passes 3] [--robust [--rig NAME]]
+        [--out PATH]
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import numpy as np
 
 from baselines import preset_settings
 from exo_bench import metrics
-from exo_env import BowdenForceEnv, _core, nominal_params
+from exo_env import BowdenForceEnv, _core, nominal_params, rig_names, rig_params
 from exo_env.seeds import VALIDATION_SEED
 
 B_HAT = 198.1
@@ -119,10 +123,12 @@ def rmse(preset: str, settings: dict[str, float], env: BowdenForceEnv) -> float:
 ROBUST_EPISODES = 32
 
 
-def robust_rmse(preset: str, settings: dict[str, float], episodes: int = ROBUST_EPISODES) -> float:
+def robust_rmse(
+    preset: str, settings: dict[str, float], episodes: int = ROBUST_EPISODES, rig: str = "nominal"
+) -> float:
     """Mean force RMSE over ``episodes`` randomised knee episodes (every parameter drawn from
-    the training ranges) seeded ``VALIDATION_SEED + i``; infinite if a DOB setting breaks Eq. (15)
-    or an episode ends at the safety limit."""
+    the training ranges, the named rig ``rig``'s fixed) seeded ``VALIDATION_SEED + i``; infinite
+    if a DOB setting breaks Eq. (15) or an episode ends at the safety limit."""
     from baselines import make_policy
     from exo_bench.harness import Condition, Policy, run_policy
 
@@ -140,7 +146,9 @@ def robust_rmse(preset: str, settings: dict[str, float], episodes: int = ROBUST_
         predictor=predictor,
         kind="classical",
     )
-    conditions = [Condition("heldout", "knee", VALIDATION_SEED + i) for i in range(episodes)]
+    conditions = [
+        Condition("heldout", "knee", VALIDATION_SEED + i, rig=rig) for i in range(episodes)
+    ]
     rows = run_policy(policy, conditions).rows
     if any(r["terminated"] for r in rows):
         return float("inf")
@@ -148,17 +156,23 @@ def robust_rmse(preset: str, settings: dict[str, float], episodes: int = ROBUST_
 
 
 def tune(
-    preset: str, passes: int = 3, report: Callable[[str], None] = print, robust: bool = False
+    preset: str,
+    passes: int = 3,
+    report: Callable[[str], None] = print,
+    robust: bool = False,
+    rig: str = "nominal",
 ) -> tuple[dict[str, float], float]:
-    """Coordinate-wise grid search from the preset's current defaults (nominal objective) or
-    from its nominal tuning (``robust``: the randomised-episode objective)."""
+    """Coordinate-wise grid search from the preset's current defaults (nominal objective), from
+    its nominal tuning (``robust``: the randomised-episode objective) or, on a named ``rig``
+    (``robust`` only), from its ``_robust`` tuning."""
     env = BowdenForceEnv(reference="knee")
     grid = GRIDS[preset]
-    current = {k: preset_settings(preset)[k] for k in grid}
+    start = preset if rig == "nominal" else f"{preset}_robust"
+    current = {k: preset_settings(start)[k] for k in grid}
 
     def objective(settings: dict[str, float]) -> float:
         if robust:
-            return robust_rmse(preset, settings)
+            return robust_rmse(preset, settings, rig=rig)
         return rmse(preset, settings, env)
 
     best = objective(_constrained(preset, current))
@@ -206,6 +220,28 @@ def _write_table(
     path.write_text("\n".join(lines))
 
 
+def write_rig_report(
+    results: dict[str, tuple[dict[str, float], float]], path: Path, rig: str
+) -> None:
+    overrides = ", ".join(f"`{k}` = {v:g}" for k, v in rig_params(rig).items())
+    lines = [
+        f"# Classical baselines tuned for the `{rig}` rig",
+        "",
+        f"`python -m baselines.tune --robust --rig {rig}`: the coordinate-wise grid search of",
+        "docs/baselines_robust.md started from the `_robust` tuning, on the mean force RMSE",
+        f"over {ROBUST_EPISODES} randomised knee episodes with the `{rig}` rig's parameters",
+        f"({overrides}; every other parameter drawn from the training ranges) seeded from the",
+        "validation block (`VALIDATION_SEED + i`; the benchmark's held-out set is the test",
+        "block): what an engineer who has identified the rig would deploy on it. Frozen as the",
+        f"`<preset>_{rig}` presets in `rust/exo_core/src/control/preset.rs`; their held-out",
+        f"figures are in docs/{rig}_rig/benchmark/report.md (`exo-bench --rig {rig}`).",
+        "",
+        "| preset | tuned settings | mean RMSE on the validation episodes (N) |",
+        "|---|---|---|",
+    ]
+    _write_table(lines, results, f"_{rig}", path)
+
+
 def write_robust_report(results: dict[str, tuple[dict[str, float], float]], path: Path) -> None:
     lines = [
         "# Classical baselines tuned for the whole range of rigs",
@@ -233,15 +269,29 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="tune on randomised episodes of the validation seed block (the _robust presets)",
     )
+    parser.add_argument(
+        "--rig",
+        default="nominal",
+        choices=rig_names(),
+        help="with --robust: tune on episodes with this named rig's parameters (the <preset>_<rig> "
+        "presets), from the _robust tuning",
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
-    out = args.out or Path("docs/baselines_robust.md" if args.robust else "docs/baselines.md")
+    if args.rig != "nominal" and not args.robust:
+        parser.error("--rig needs --robust (a named rig is tuned on randomised episodes)")
+    default = "docs/baselines_robust.md" if args.robust else "docs/baselines.md"
+    if args.rig != "nominal":
+        default = f"docs/{args.rig}_rig/baselines.md"
+    out = args.out or Path(default)
     presets = args.presets or (list(GRIDS) if args.robust else list(NOMINAL_PRESETS))
     start = time.perf_counter()
     results = {}
     for name in presets:
-        results[name] = tune(name, args.passes, robust=args.robust)
-    if args.robust:
+        results[name] = tune(name, args.passes, robust=args.robust, rig=args.rig)
+    if args.rig != "nominal":
+        write_rig_report(results, out, args.rig)
+    elif args.robust:
         write_robust_report(results, out)
     else:
         write_report(results, out)

@@ -55,6 +55,25 @@ DEFAULT_POLICIES = (
 )
 
 
+#: The FFPD family of :data:`DEFAULT_POLICIES` tuned for the whole range of rigs, whose versions
+#: tuned for a named rig (``<preset>_<rig>``, ``python -m baselines.tune --robust --rig``) the
+#: default set adds on that rig.
+RIG_TUNED_FAMILY = ("ffpd", "dob_ffpd", "ffpd_adaptive", "dob_ffpd_adaptive")
+#: The named rigs with presets tuned for them (docs/<rig>_rig/baselines.md).
+TUNED_RIGS = ("stiction",)
+
+
+def default_policies(rig: str = "nominal") -> tuple[str, ...]:
+    """The default set on the named rig ``rig``: :data:`DEFAULT_POLICIES`, and on a rig of
+    :data:`TUNED_RIGS` the FFPD family's presets tuned for it, after the ``_robust`` ones (the
+    classical side's best shot on that rig: an engineer who has it tunes for it)."""
+    if rig not in TUNED_RIGS:
+        return DEFAULT_POLICIES
+    tuned = tuple(f"baseline:{family}_{rig}" for family in RIG_TUNED_FAMILY)
+    at = DEFAULT_POLICIES.index("baseline:dob_ffpd_adaptive_robust") + 1
+    return DEFAULT_POLICIES[:at] + tuned + DEFAULT_POLICIES[at:]
+
+
 def _git_commit() -> dict[str, Any]:
     root = Path(__file__).resolve().parent.parent
     try:
@@ -409,7 +428,8 @@ def parser() -> argparse.ArgumentParser:
         action="append",
         metavar="[LABEL=]SPEC",
         help="baseline:PRESET, sb3:PATH or pretrained:NAME (repeat; default: the five presets, "
-        "their adaptive and robust versions, the oracles and the shipped agents)",
+        "their adaptive and robust versions, on a named rig with presets tuned for it the FFPD "
+        "family's, the oracles and the shipped agents)",
     )
     p.add_argument(
         "--grid",
@@ -509,7 +529,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             preflight.writable_folder(args.doc.parent, "the folder of --doc")
         if args.address:
             preflight.ray_address(args.address)
-        specs = args.policy or DEFAULT_POLICIES
+        specs = args.policy or default_policies(grid.rig)
         if args.out is None and not args.overwrite:
             keep_other_run(out, specs, grid)
         meta = run_benchmark(

@@ -52,6 +52,13 @@ PRESET_LABELS = {
     "ffpd_oracle": "FFPD oracle",
     "dob_ffpd_oracle": "DOB+FFPD oracle",
     "dob_ffpd_oracle_robust": "DOB+FFPD oracle robust",
+    "p_stiction": "P for stiction",
+    "pd_stiction": "PD for stiction",
+    "pid_pid_stiction": "PID/PID for stiction",
+    "ffpd_stiction": "FFPD for stiction",
+    "dob_ffpd_stiction": "DOB+FFPD for stiction",
+    "ffpd_adaptive_stiction": "FFPD adaptive for stiction",
+    "dob_ffpd_adaptive_stiction": "DOB+FFPD adaptive for stiction",
 }
 
 

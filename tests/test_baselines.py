@@ -152,3 +152,22 @@ def test_tuned_presets_match_their_documentation():
         for key, value in re.findall(r"`(\w+)` = ([-\d.e+]+)", row):
             assert preset_settings(name)[key] == pytest.approx(float(value), rel=1e-5), (name, key)
     assert set(CLASSICAL) < set(PRESETS)
+
+
+def test_tuning_for_a_named_rig_starts_from_the_robust_tuning_and_writes_its_page(tmp_path, capsys):
+    from baselines import tune
+
+    with pytest.raises(SystemExit):
+        tune.main(["--rig", "stiction"])
+    assert "--rig needs --robust" in capsys.readouterr().err
+    out = tmp_path / "page.md"
+    tune.main(
+        ["--robust", "--rig", "stiction", "--presets", "p", "--passes", "1", "--out", str(out)]
+    )
+    page = out.read_text()
+    assert "# Classical baselines tuned for the `stiction` rig" in page
+    assert "`friction_viscous` = 700" in page
+    # One pass from p_robust's gain lands on the frozen p_stiction (the search's first pass
+    # already reaches it: its second changes nothing, docs/stiction_rig/baselines.md).
+    kp = preset_settings("p_stiction")["kp"]
+    assert f"| `p_stiction` | `kp` = {kp:g} |" in page

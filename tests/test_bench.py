@@ -318,6 +318,26 @@ def test_a_named_rig_runs_every_condition_on_its_parameters_and_out_of_distribut
     assert "`friction_static_ratio` = 2.75" in (tmp_path / "run" / "report.md").read_text()
 
 
+def test_the_default_set_on_a_rig_adds_the_presets_tuned_for_it():
+    # The classical side's best shot on a named rig: its FFPD family tuned for that rig, beside
+    # the ones tuned for the whole range; a rig without such presets keeps the default set.
+    from baselines import PRESETS, preset_settings
+    from baselines.tune import GRIDS
+    from exo_bench.cli import DEFAULT_POLICIES, RIG_TUNED_FAMILY, TUNED_RIGS, default_policies
+
+    for rig in TUNED_RIGS:  # every tuned preset of the rig exists
+        assert all(f"{family}_{rig}" in PRESETS for family in GRIDS)
+
+    assert default_policies() == default_policies("paper") == DEFAULT_POLICIES
+    sticky = default_policies("stiction")
+    added = [s for s in sticky if s not in DEFAULT_POLICIES]
+    assert added == [f"baseline:{f}_stiction" for f in RIG_TUNED_FAMILY]
+    at = sticky.index("baseline:dob_ffpd_adaptive_robust")
+    assert list(sticky[at + 1 : at + 5]) == added
+    for family in RIG_TUNED_FAMILY:  # other settings than the robust tuning's
+        assert preset_settings(f"{family}_stiction") != preset_settings(f"{family}_robust")
+
+
 def test_an_unknown_rig_is_a_clear_error():
     with pytest.raises(BenchError, match="unknown rig 'stiktion' .did you mean 'stiction'.*"):
         Grid(rig="stiktion")

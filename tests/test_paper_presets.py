@@ -66,23 +66,33 @@ def test_the_viscous_rig_is_what_its_calibration_gives():
     assert abs(viscous / best - 1.0) < 0.05
 
 
-def test_the_robust_presets_are_their_tuning_and_score_as_documented():
+@pytest.mark.parametrize(
+    "suffix, page, rig",
+    [
+        ("robust", "baselines_robust.md", "nominal"),
+        ("stiction", "stiction_rig/baselines.md", "stiction"),
+    ],
+)
+def test_the_robust_presets_are_their_tuning_and_score_as_documented(suffix, page, rig):
+    # The `_robust` presets, tuned over the training ranges, and the `_stiction` ones, tuned
+    # from them on the same validation episodes with the `stiction` rig's parameters.
     import re
     from pathlib import Path
 
     from baselines import tune
 
-    doc = (Path(__file__).resolve().parent.parent / "docs" / "baselines_robust.md").read_text()
-    rows = re.findall(r"^\| `(\w+)_robust` \| (.*) \| ([\d.]+) \|$", doc, flags=re.M)
+    doc = (Path(__file__).resolve().parent.parent / "docs" / page).read_text()
+    rows = re.findall(rf"^\| `(\w+)_{suffix}` \| (.*) \| ([\d.]+) \|$", doc, flags=re.M)
     assert len(rows) == 7
     for base, settings, score in rows:
         documented = {k: float(v) for k, v in re.findall(r"`(\w+)` = ([-\d.e+]+)", settings)}
-        frozen = preset_settings(f"{base}_robust")
+        frozen = preset_settings(f"{base}_{suffix}")
         for key, value in documented.items():
             assert frozen[key] == pytest.approx(value, rel=1e-5), (base, key)
         trial = {k: frozen[k] for k in tune.GRIDS[base]}
-        assert tune.robust_rmse(f"{base}_robust", {}) == pytest.approx(float(score), abs=1e-3)
-        assert tune.robust_rmse(base, tune._constrained(base, trial)) == pytest.approx(
+        frozen_score = tune.robust_rmse(f"{base}_{suffix}", {}, rig=rig)
+        assert frozen_score == pytest.approx(float(score), abs=1e-3)
+        assert tune.robust_rmse(base, tune._constrained(base, trial), rig=rig) == pytest.approx(
             float(score), abs=1e-3
         )
 

@@ -27,6 +27,10 @@
 //! velocity loop and loading-branch stiffness), told at each reset: not deployable, the
 //! reference for what perfect model knowledge buys. `dob_ffpd_oracle_robust` is the oracle of
 //! `dob_ffpd_adaptive_robust`: its design on the true plant.
+//!
+//! `<preset>_robust` are tuned for the whole range of rigs (randomised validation episodes,
+//! docs/baselines_robust.md); `<preset>_stiction` from there for the `stiction` rig (the same
+//! episodes with its parameters, docs/stiction_rig/baselines.md).
 
 use nalgebra::Complex;
 
@@ -62,6 +66,13 @@ pub const PRESETS: &[&str] = &[
     "ffpd_adaptive_robust",
     "dob_ffpd_adaptive_robust",
     "dob_ffpd_oracle_robust",
+    "p_stiction",
+    "pd_stiction",
+    "pid_pid_stiction",
+    "ffpd_stiction",
+    "dob_ffpd_stiction",
+    "ffpd_adaptive_stiction",
+    "dob_ffpd_adaptive_stiction",
 ];
 
 const P: &[(&str, f64)] = &[("kp", 0.431)];
@@ -222,6 +233,51 @@ fn with_overrides(
     values
 }
 
+/// The `<preset>_stiction` presets: overrides of each preset from
+/// `python -m baselines.tune --robust --rig stiction` (started from its `_robust` tuning, on
+/// validation episodes with the `stiction` rig's parameters; docs/stiction_rig/baselines.md).
+const P_STICTION: &[(&str, f64)] = &[("kp", 0.0431)];
+const PD_STICTION: &[(&str, f64)] = &[("kp", 0.0294), ("kd", 0.0089), ("tau_d", 0.001)];
+const PID_PID_STICTION: &[(&str, f64)] = &[
+    ("kp", 0.0356),
+    ("ki", 0.0),
+    ("kd", 0.00532),
+    ("inner_kp", 0.792),
+    ("inner_ki", 0.0),
+];
+const FFPD_STICTION: &[(&str, f64)] = &[
+    ("pole1", 2.21),
+    ("pole_imag", 250.0),
+    ("tau_d", 0.004),
+    ("pole2", 97.945),
+    ("pole3", 97.945),
+];
+const DOB_FFPD_STICTION: &[(&str, f64)] = &[
+    ("pole1", 0.5),
+    ("pole_imag", 139.0),
+    ("tau_d", 0.001),
+    ("tau_q", 0.004),
+    ("q_order", 2.0),
+    ("pole2", 98.8),
+    ("pole3", 98.8),
+];
+const FFPD_ADAPTIVE_STICTION: &[(&str, f64)] = &[
+    ("pole1", 4.64),
+    ("pole_imag", 250.0),
+    ("tau_d", 0.001),
+    ("pole2", 96.73),
+    ("pole3", 96.73),
+];
+const DOB_FFPD_ADAPTIVE_STICTION: &[(&str, f64)] = &[
+    ("pole1", 7.61),
+    ("pole_imag", 186.0),
+    ("tau_d", 0.001),
+    ("tau_q", 0.003),
+    ("q_order", 2.0),
+    ("pole2", 95.245),
+    ("pole3", 95.245),
+];
+
 /// Default settings of `preset` (name, value), or an error listing the presets.
 pub fn defaults(preset: &str) -> Result<Vec<(&'static str, f64)>> {
     Ok(match preset {
@@ -245,6 +301,16 @@ pub fn defaults(preset: &str) -> Result<Vec<(&'static str, f64)>> {
         "dob_ffpd_adaptive_robust" => with_overrides(
             &[DOB_FFPD, DOB, ESTIMATOR],
             &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
+        ),
+        "p_stiction" => with_overrides(&[P], P_STICTION),
+        "pd_stiction" => with_overrides(&[PD], PD_STICTION),
+        "pid_pid_stiction" => with_overrides(&[PID_PID], PID_PID_STICTION),
+        "ffpd_stiction" => with_overrides(&[FFPD], FFPD_STICTION),
+        "dob_ffpd_stiction" => with_overrides(&[DOB_FFPD, DOB], DOB_FFPD_STICTION),
+        "ffpd_adaptive_stiction" => with_overrides(&[FFPD, ESTIMATOR], FFPD_ADAPTIVE_STICTION),
+        "dob_ffpd_adaptive_stiction" => with_overrides(
+            &[DOB_FFPD, DOB, ESTIMATOR],
+            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_STICTION].concat(),
         ),
         "ffpd_oracle" => FFPD.to_vec(),
         "dob_ffpd_oracle_robust" => with_overrides(
@@ -440,7 +506,10 @@ pub fn build(preset: &str, dt: f64, overrides: &[(String, f64)]) -> Result<Box<d
         tau_d: s.get(&format!("{prefix}tau_d")),
     };
     // A paper preset is built as the controller it is a setting of (PD as FFPD's feedback).
-    let preset = preset.strip_suffix("_robust").unwrap_or(preset);
+    let preset = ["_robust", "_stiction"]
+        .iter()
+        .find_map(|suffix| preset.strip_suffix(suffix))
+        .unwrap_or(preset);
     let kind = match preset {
         "pd_paper" => "ffpd",
         "ffpd_adaptive" | "dob_ffpd_adaptive" | "ffpd_oracle" | "dob_ffpd_oracle" => preset,
