@@ -274,7 +274,9 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
             f"{100 * np.median(held['nominal']):.1f} %; `python -m baselines.identification "
             "--rig stiction`): its secants read the drag and the sticking as a softer load "
             "path. So the nominal rig stays the default until the estimators model the "
-            "sheath's drag and static friction"
+            "sheath's drag and static friction, and until the residual recipe, trained there, "
+            'stops making its base worse in some episodes (docs/agents.md, "Trained on the '
+            'stiction rig")'
         )
     )
     lines += [
