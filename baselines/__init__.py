@@ -29,7 +29,11 @@ from exo_env import _core
 #: the open-loop speed command used for identification sweeps.
 PRESETS: tuple[str, ...] = tuple(_core.preset_names())
 
-__all__ = ["PRESETS", "ControllerPolicy", "make_policy", "preset_settings"]
+#: The named rigs (:func:`exo_env.rig_params`) with presets tuned for them, ``<preset>_<rig>``
+#: (``python -m baselines.tune --robust --rig NAME``, docs/<rig>_rig/baselines.md).
+TUNED_RIGS: tuple[str, ...] = ("stiction",)
+
+__all__ = ["PRESETS", "TUNED_RIGS", "ControllerPolicy", "make_policy", "preset_settings"]
 
 
 def preset_settings(name: str, **overrides: float) -> dict[str, float]:

@@ -1,5 +1,5 @@
 """Why a row of the paper's claims disagrees with the simulation: the reproduction report's
-last section (:func:`baselines.reproduce.report`), from the model's mechanisms and the runs'
+last section (:func:`baselines.reproduce_report.report`), from the model's mechanisms and the runs'
 own numbers."""
 
 from __future__ import annotations

@@ -157,6 +157,18 @@ SETS: dict[str, dict[str, tuple[str, float]]] = {
     },
 }
 KNEE_RUNS = tuple(SETS["paper"])
+
+
+def tuned_set(rig_name: str = "nominal") -> dict[str, tuple[str, float]]:
+    """The tuned set's runs on the named rig ``rig_name``: with the presets tuned for it
+    (``<preset>_<rig>``) on a rig of :data:`baselines.TUNED_RIGS`, the nominal tuning elsewhere."""
+    from baselines import TUNED_RIGS
+
+    if rig_name not in TUNED_RIGS:
+        return SETS["tuned"]
+    return {run: (f"{p}_{rig_name}", spring) for run, (p, spring) in SETS["tuned"].items()}
+
+
 #: The k1/k2 experiment with the adaptive DOB+FFPD (no hand-set K̂).
 ADAPTIVE_RUNS = {"adaptive_dob_ffpd_k1": K1, "adaptive_dob_ffpd_k2": K2}
 
@@ -189,10 +201,11 @@ def sweep_trace(nominal: bool) -> dict[str, np.ndarray]:
     return env.rollout("open_loop", seed=0)
 
 
-def run_all(rig: dict | None = None, sweep: bool = True) -> Runs:
-    """Every experiment on the nominal rig (with ``rig``'s parameter overrides)."""
+def run_all(rig: dict | None = None, sweep: bool = True, tuned_for: str = "nominal") -> Runs:
+    """Every experiment on the nominal rig (with ``rig``'s parameter overrides); the tuned set
+    is :func:`tuned_set` of the named rig ``tuned_for``."""
     traces = {"friction": friction_trace(rig=rig)}
-    for set_name, runs in SETS.items():
+    for set_name, runs in (("paper", SETS["paper"]), ("tuned", tuned_set(tuned_for))):
         for run, (preset, spring) in runs.items():
             traces[run_name(run, set_name)] = knee_trace(preset, spring, rig=rig)
     # The k1/k2 experiment without a hand-set K̂: the adaptive DOB+FFPD starts from the nominal
@@ -349,24 +362,6 @@ def _change(value: float, reference: float) -> str:
 # ---------------------------------------------------------------- report
 
 
-def _claims_table(rows, roles=None) -> list[str]:
-    head = "| experiment | paper | simulation | same effect? |" + (" role |" if roles else "")
-    lines = [head, "|---|---|---|---|" + ("---|" if roles else "")]
-    for i, (experiment, paper, sim, same, _) in enumerate(rows):
-        role = f" {roles[i]} |" if roles else ""
-        lines.append(f"| {experiment} | {paper} | {sim} | {'yes' if same else 'no'} |{role}")
-    return lines
-
-
-def _metrics_line(label: str, x: dict[str, float]) -> str:
-    return (
-        f"| {label} | {1000 * x['lag']:.0f} | {x['broad_response']:.1f} / "
-        f"{x['broad_command']:.1f} | {x['fast1_response']:.1f} / {x['fast1_command']:.1f} | "
-        f"{x['fast2_response']:.1f} / {x['fast2_command']:.1f} | {x['overshoot']:.1f} | "
-        f"{x['rmse']:.2f} |"
-    )
-
-
 #: What each named rig fits to the paper (docs/paper_presets.md): the parameter, and the run
 #: it is fitted to — the FFPD experiment (lag, both fast peaks) or the PD run, which no row
 #: judges (:data:`baselines.paper.PD_RUN`).
@@ -400,144 +395,6 @@ def rows_shown(runs: Runs, rig_name: str = "nominal") -> tuple[int, int]:
     return sum(shown), predicted
 
 
-def report(
-    runs: Runs, figures: dict[str, str], rig: str = RIG_TEXT, rig_name: str = "nominal"
-) -> str:
-    rows = comparison_rows(runs, "paper")
-    row_roles = roles(rig_name)
-    same, predicted = rows_shown(runs, rig_name)
-    numbers = paper_numbers(runs)
-    fit = FITTED.get(rig_name)
-    if fit and fit[1] == "the FFPD experiment":
-        numbers = [
-            (q, p, sim, f"calibration ({fit[0]})" if q.startswith("FFPD") else role)
-            for q, p, sim, role in numbers
-        ]
-    calibration = []
-    if fit:
-        from baselines.paper import PD_RUN
-
-        pd = runs.metrics["pd"]
-        calibration = [
-            f"- **the rig's friction**: {fit[0]} fitted to {fit[1]} of the paper (section 4.4;",
-            "  `docs/paper_presets.md`)"
-            + (
-                "; its two rows are then calibration targets."
-                if fit[1] == "the FFPD experiment"
-                else f", which no row judges: there PD lags by {1000 * pd['lag']:.0f} ms and "
-                f"reaches {pd['fast1_response']:.0f} N and {pd['fast2_response']:.0f} N on the "
-                f"fast peaks (paper: about {PD_RUN['lag']:g} s, {PD_RUN['fast1_response']:g} N and "
-                f"{PD_RUN['fast2_response']:g} N). The lag rows compare with this "
-                "calibrated PD."
-            ),
-        ]
-    m = runs.metrics
-    lines = [
-        "# Reproduction of the paper's experiments in simulation",
-        "",
-        f"Produced by `make reproduce` (`python -m baselines.reproduce`) on {rig}, sensor-noise",
-        "seed 0, knee reference of `docs/model.md`, with two sets of controllers:",
-        "",
-        "- **the paper's presets** (`*_paper`, `docs/paper_presets.md`): every setting from a",
-        "  rule the paper states or implies (`python -m baselines.paper`), with three of the",
-        "  paper's numbers (b̂ of Eq. 27, the 5 ms loop delay, PID/PID's 0.1 s lag). The claims",
-        "  are judged on these: what the paper did;",
-        "- **the tuned presets** (`docs/baselines.md`): least tracking error on the simulated rig,",
-        "  what the rig can do.",
-        *calibration,
-        "",
-        "## The paper's claims against the simulation (paper presets)",
-        "",
-        f"{same} of {len(rows)} rows show the paper's effect, {predicted} of them as predictions "
-        f"(of {row_roles.count('prediction')} rows that are predictions; the role column says "
-        "which figures were fitted).",
-        "",
-        *_claims_table(rows, row_roles),
-        "",
-        "How each row is judged:",
-        "",
-        *[f"- {experiment}: {note}" for experiment, _, _, _, note in rows],
-        "",
-        "## The paper's numbers (paper presets)",
-        "",
-        "| quantity | paper | simulation | simulation / paper | within ±30 %? | role |",
-        "|---|---|---|---|---|---|",
-    ]
-    for quantity, paper, sim, role in numbers:
-        ratio = sim / paper
-        lines.append(
-            f"| {quantity} | {paper:g} | {sim:.3g} | {ratio:.2f} | "
-            f"{'yes' if abs(ratio - 1) <= 0.3 else 'no'} | {role} |"
-        )
-    lines += [
-        "",
-        "## The same claims with the tuned presets",
-        "",
-        *_claims_table(comparison_rows(runs, "tuned")),
-        "",
-        "## Metrics",
-        "",
-        "Computed in `baselines/reproduce.py` on gait cycles 2 and 3 (averaged; cycle 1 starts",
-        "from the pre-tension):",
-        "",
-        "- phase lag: the shift in [−50, 300] ms that maximises the cross-correlation of the",
-        "  mean-removed command and force over 0–0.4 s of the cycle, the paper's window;",
-        "- peak response: the largest force in each peak's window (broad peak 0–0.4 s, first",
-        "  fast peak 0.8–0.95 s, second fast peak 0.95–1.1 s), beside the command's;",
-        "- overshoot: the largest excess of force over command in 1.05–1.25 s of the cycle.",
-        "",
-        "| run | lag (ms) | broad peak (N) | fast peak 1 (N) | fast peak 2 (N) "
-        "| overshoot (N) | RMSE (N) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for set_name, suffix in (("paper", "_paper"), ("tuned", "")):
-        for run in KNEE_RUNS:
-            base, _, spring = run.partition("_k")
-            label = f"{base}{suffix}" + (f" k{spring}" if spring else "")
-            lines.append(_metrics_line(label, m[run_name(run, set_name)]))
-    for run in ADAPTIVE_RUNS:
-        spring = run.rpartition("_k")[2]
-        lines.append(_metrics_line(f"dob_ffpd_adaptive k{spring}", m[run]))
-    lines += [
-        "",
-        "Peak columns are response / command. `dob_ffpd_adaptive` runs the k1/k2 experiment",
-        "without a hand-set K̂: it starts from the k1 belief on both springs and follows its",
-        "online stiffness estimate (docs/controllers.md).",
-        "",
-        "## Velocity loop: nominal model against the actual loop (Fig. 13)",
-        "",
-        "Identified from the 1–7 Hz, 45 r/min sweep at no load with",
-        "`exo_env.identify_velocity_loop` (paper: g = 6·3915 = 23490, b = 198.1, c = 23520 in the",
-        "output frame; the actual loop lags the nominal model by about 5 ms):",
-        "",
-        "| run | g | b | c | delay (ms) | fit residual | speed lag at 3–7 Hz (ms) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, label in (
-        ("sweep_nominal", "nominal (no transport delay)"),
-        ("sweep_actual", "actual"),
-    ):
-        s = runs.sweep[name]
-        lines.append(
-            f"| {label} | {s['g']:.0f} | {s['b']:.1f} | {s['c']:.0f} | {1000 * s['delay']:.1f} | "
-            f"{s['residual']:.4f} | {1000 * s['lag_3_7hz']:.1f} |"
-        )
-    lines += ["", "## Figures", ""]
-    for caption, file in figures.items():
-        lines += [f"### {caption}", "", f"![{caption}]({file})", ""]
-    lines += ["## Where the simulation disagrees (paper presets)", ""]
-    disagreements = [r for r in rows if not r[3]]
-    if not disagreements:
-        lines.append("Every row shows the paper's effect.")
-    from baselines.disagreements import explanations
-
-    why = explanations(runs)
-    for experiment, paper, sim, _, _ in disagreements:
-        lines.append(f"- **{experiment}** — paper: {paper}; simulation: {sim}. {why[experiment]}")
-    lines.append("")
-    return "\n".join(lines)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("docs"))
@@ -552,7 +409,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     start = time.perf_counter()
     rig = rig_params(args.rig)
-    runs = run_all(rig=rig)
+    runs = run_all(rig=rig, tuned_for=args.rig)
     fig_dir = args.out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     figures = {
@@ -581,6 +438,8 @@ def main(argv: list[str] | None = None) -> None:
             run["dob_ffpd_k2"],
             fig_dir / f"fig17_19_dob_ffpd{suffix}.png",
         )
+    from baselines.reproduce_report import report
+
     links = {k: f"figures/{v}" for k, v in figures.items()}
     text = report(runs, links, rig_text(args.rig), args.rig)
     (args.out / "reproduction.md").write_text(text)

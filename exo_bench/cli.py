@@ -59,14 +59,14 @@ DEFAULT_POLICIES = (
 #: tuned for a named rig (``<preset>_<rig>``, ``python -m baselines.tune --robust --rig``) the
 #: default set adds on that rig.
 RIG_TUNED_FAMILY = ("ffpd", "dob_ffpd", "ffpd_adaptive", "dob_ffpd_adaptive")
-#: The named rigs with presets tuned for them (docs/<rig>_rig/baselines.md).
-TUNED_RIGS = ("stiction",)
 
 
 def default_policies(rig: str = "nominal") -> tuple[str, ...]:
     """The default set on the named rig ``rig``: :data:`DEFAULT_POLICIES`, and on a rig of
-    :data:`TUNED_RIGS` the FFPD family's presets tuned for it, after the ``_robust`` ones (the
-    classical side's best shot on that rig: an engineer who has it tunes for it)."""
+    :data:`baselines.TUNED_RIGS` the FFPD family's presets tuned for it, after the ``_robust``
+    ones (the classical side's best shot on that rig: an engineer who has it tunes for it)."""
+    from baselines import TUNED_RIGS
+
     if rig not in TUNED_RIGS:
         return DEFAULT_POLICIES
     tuned = tuple(f"baseline:{family}_{rig}" for family in RIG_TUNED_FAMILY)

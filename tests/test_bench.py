@@ -321,9 +321,9 @@ def test_a_named_rig_runs_every_condition_on_its_parameters_and_out_of_distribut
 def test_the_default_set_on_a_rig_adds_the_presets_tuned_for_it():
     # The classical side's best shot on a named rig: its FFPD family tuned for that rig, beside
     # the ones tuned for the whole range; a rig without such presets keeps the default set.
-    from baselines import PRESETS, preset_settings
+    from baselines import PRESETS, TUNED_RIGS, preset_settings
     from baselines.tune import GRIDS
-    from exo_bench.cli import DEFAULT_POLICIES, RIG_TUNED_FAMILY, TUNED_RIGS, default_policies
+    from exo_bench.cli import DEFAULT_POLICIES, RIG_TUNED_FAMILY, default_policies
 
     for rig in TUNED_RIGS:  # every tuned preset of the rig exists
         assert all(f"{family}_{rig}" in PRESETS for family in GRIDS)

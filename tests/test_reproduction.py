@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines import reproduce
+from baselines import reproduce, reproduce_report
 from exo_bench.metrics import window_lag
 from exo_env import rig_params
 
@@ -24,7 +24,7 @@ DOCS = Path(__file__).resolve().parent.parent / "docs"
     ],
 )
 def test_committed_report_matches_a_rerun(rig, folder):
-    runs = reproduce.run_all(rig=rig_params(rig))
+    runs = reproduce.run_all(rig=rig_params(rig), tuned_for=rig)
     committed = (folder / "reproduction.md").read_text()
     figures = {}
     lines = committed.splitlines()
@@ -32,7 +32,7 @@ def test_committed_report_matches_a_rerun(rig, folder):
         if line.startswith("### "):
             figures[line[4:]] = lines[i + 2].split("(")[-1].rstrip(")")
     assert figures, "the report lists its figures"
-    assert reproduce.report(runs, figures, reproduce.rig_text(rig), rig) == committed
+    assert reproduce_report.report(runs, figures, reproduce.rig_text(rig), rig) == committed
     for file in figures.values():
         assert (folder / file).is_file(), file
 
