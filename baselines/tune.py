@@ -209,13 +209,18 @@ def write_report(results: dict[str, tuple[dict[str, float], float]], path: Path)
 
 
 def _write_table(
-    lines: list[str], results: dict[str, tuple[dict[str, float], float]], suffix: str, path: Path
+    lines: list[str],
+    results: dict[str, tuple[dict[str, float], float]],
+    suffix: str,
+    path: Path,
+    tail: list[str] | None = None,
 ) -> None:
-    """Appends one row per preset (name with ``suffix``, settings, score) and writes ``path``."""
+    """Appends one row per preset (name with ``suffix``, settings, score) and ``tail``, and
+    writes ``path``."""
     for name, (settings, score) in results.items():
         text = ", ".join(f"`{k}` = {v:.6g}" for k, v in settings.items())
         lines.append(f"| `{name}{suffix}` | {text} | {score:.3f} |")
-    lines.append("")
+    lines += [*(tail or []), ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
 
@@ -239,7 +244,27 @@ def write_rig_report(
         "| preset | tuned settings | mean RMSE on the validation episodes (N) |",
         "|---|---|---|",
     ]
-    _write_table(lines, results, f"_{rig}", path)
+    edges = [
+        f"`{name}_{rig}` {key} = {value:g} (grid {min(GRIDS[name][key]):g}–"
+        f"{max(GRIDS[name][key]):g})"
+        for name, (settings, _) in results.items()
+        for key, value in settings.items()
+        if key in GRIDS[name]
+        and len(GRIDS[name][key]) > 2
+        and value != 0.0  # a term switched off is a choice, not a search cut short
+        and value in (min(GRIDS[name][key]), max(GRIDS[name][key]))
+    ]
+    tail = (
+        [
+            "",
+            "At an end of its grid, so the search may have stopped short of the best: "
+            + "; ".join(edges)
+            + ".",
+        ]
+        if edges
+        else []
+    )
+    _write_table(lines, results, f"_{rig}", path, tail)
 
 
 def write_robust_report(results: dict[str, tuple[dict[str, float], float]], path: Path) -> None:
