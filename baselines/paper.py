@@ -144,13 +144,20 @@ def ffpd_misfit(beta: float, viscous: float = 0.0) -> float:
     return ffpd_misfit_on(_friction_rig(beta, viscous))
 
 
+#: The paper's FFPD experiment (section 4.4): its lag and both fast peaks.
+FFPD_RUN = {"lag": 0.06, "fast1_response": 38.0, "fast2_response": 14.0}
+
+
+def log_misfit(metrics: dict[str, float], paper: dict[str, float]) -> float:
+    """Sum of squared log ratios of a run's ``metrics`` to the paper's figures ``paper``."""
+    return float(sum(np.log(metrics[k] / v) ** 2 for k, v in paper.items()))
+
+
 def ffpd_misfit_on(rig: dict[str, float]) -> float:
     """:func:`ffpd_misfit` on the nominal rig with ``rig``'s overrides."""
     from baselines.reproduce import K1, knee_metrics, knee_trace
 
-    m = knee_metrics(knee_trace("ffpd_paper", K1, rig=rig))
-    pairs = ((m["lag"], 0.06), (m["fast1_response"], 38.0), (m["fast2_response"], 14.0))
-    return float(sum(np.log(sim / paper) ** 2 for sim, paper in pairs))
+    return log_misfit(knee_metrics(knee_trace("ffpd_paper", K1, rig=rig)), FFPD_RUN)
 
 
 def pd_misfit_on(rig: dict[str, float]) -> float:
@@ -159,8 +166,7 @@ def pd_misfit_on(rig: dict[str, float]) -> float:
     overrides."""
     from baselines.reproduce import K1, knee_metrics, knee_trace
 
-    m = knee_metrics(knee_trace("pd_paper", K1, rig=rig))
-    return float(sum(np.log(m[k] / v) ** 2 for k, v in PD_RUN.items()))
+    return log_misfit(knee_metrics(knee_trace("pd_paper", K1, rig=rig)), PD_RUN)
 
 
 def _within_share(share, upper: float) -> float:

@@ -365,9 +365,10 @@ def _change(value: float, reference: float) -> str:
 #: What each named rig fits to the paper (docs/paper_presets.md): the parameter, and the run
 #: it is fitted to — the FFPD experiment (lag, both fast peaks) or the PD run, which no row
 #: judges (:data:`baselines.paper.PD_RUN`).
+FFPD_FIT = "the FFPD experiment"
 FITTED = {
-    "paper": ("β", "the FFPD experiment"),
-    "viscous": ("c_v", "the FFPD experiment"),
+    "paper": ("β", FFPD_FIT),
+    "viscous": ("c_v", FFPD_FIT),
     "stiction": ("c_v and ρ_s", "the PD run"),
 }
 
@@ -379,7 +380,7 @@ def roles(rig: str) -> tuple[str, ...]:
         return ROLES
     name, run = FITTED[rig]
     first = ROLES[0] + f" and the bound on {name}"
-    if run != "the FFPD experiment":
+    if run != FFPD_FIT:
         return (first, *ROLES[1:])
     fitted = f"calibration ({name}, with the FFPD figures)"
     return (first, ROLES[1], fitted, fitted, *ROLES[4:])

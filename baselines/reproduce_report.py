@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from baselines.reproduce import (
     ADAPTIVE_RUNS,
+    FFPD_FIT,
     FITTED,
     KNEE_RUNS,
     RIG_TEXT,
@@ -48,7 +49,7 @@ def report(
     same, predicted = rows_shown(runs, rig_name)
     numbers = paper_numbers(runs)
     fit = FITTED.get(rig_name)
-    if fit and fit[1] == "the FFPD experiment":
+    if fit and fit[1] == FFPD_FIT:
         numbers = [
             (q, p, sim, f"calibration ({fit[0]})" if q.startswith("FFPD") else role)
             for q, p, sim, role in numbers
@@ -63,7 +64,7 @@ def report(
             "  `docs/paper_presets.md`)"
             + (
                 "; its two rows are then calibration targets."
-                if fit[1] == "the FFPD experiment"
+                if fit[1] == FFPD_FIT
                 else f", which no row judges: there PD lags by {1000 * pd['lag']:.0f} ms and "
                 f"reaches {pd['fast1_response']:.0f} N and {pd['fast2_response']:.0f} N on the "
                 f"fast peaks (paper: about {PD_RUN['lag']:g} s, {PD_RUN['fast1_response']:g} N and "

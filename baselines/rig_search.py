@@ -179,7 +179,7 @@ def k1_k2_decomposition() -> list[tuple[str, dict[str, float], dict[str, float]]
 def pd_misfit(result: dict) -> float:
     """Sum of squared log ratios of a rig's PD run to the paper's
     (:data:`baselines.paper.PD_RUN`), as :func:`baselines.paper.pd_misfit_on` on that rig."""
-    return float(sum(np.log(result["pd"][k] / v) ** 2 for k, v in paper.PD_RUN.items()))
+    return paper.log_misfit(result["pd"], paper.PD_RUN)
 
 
 def draw(rng: np.random.Generator) -> dict[str, float]:

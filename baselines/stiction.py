@@ -163,11 +163,12 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
     }
     pd = runs["stiction"].metrics["pd"]
 
-    def shown(e: dict[str, float]) -> str:
+    def rows_of(e: dict[str, float]) -> str:
         pair = {k: e[k] for k in ("friction_viscous", "friction_static_ratio")}
         return "".join("✓" if r[3] else "·" for r in rep.comparison_rows(rep.run_all(pair, False)))
 
-    alike = sum(shown(e).count("✓") == shown(kept[0]).count("✓") for e in kept[:10])
+    shown = [rows_of(e) for e in kept[:10]]
+    alike = sum(s.count("✓") == shown[0].count("✓") for s in shown)
     lines = [
         "",
         "## The `stiction` rig: a sheath that drags the sliding cable and holds the resting one",
@@ -196,8 +197,8 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
         *[
             f"| {e['friction_viscous']:g} | {e['friction_static_ratio']:g} | "
             f"{100 * e['share']:.1f} % | {e['pd_misfit']:.3f} | {e['ffpd_misfit']:.3f} | "
-            f"{shown(e)} |"
-            for e in kept[:10]
+            f"{rows} |"
+            for e, rows in zip(kept[:10], shown, strict=True)
         ],
         "",
         f"The least is at c_v = {drag:g} N·s/m, ρ_s = {ratio:g}, against "
@@ -230,9 +231,7 @@ def stiction_report(rig: dict[str, float], grid: list[dict[str, float]]) -> list
             f" the slow pull sticks and slips and loses {100 * nxt['share']:.0f} %, as β's fit",
             "runs into the friction share.",
         ]
-    fast, plain = (
-        gait_loss(r) for r in (rig, {"friction_viscous": 0.0, "friction_static_ratio": 1.0})
-    )
+    fast, plain = gait_loss(rig), gait_loss({})
     lines += [
         "",
         "Not fitted either: at the gait's speeds the friction takes "
