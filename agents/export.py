@@ -16,9 +16,10 @@ in ``exo-bench`` and ``agents.evaluate`` as the policy spec ``rust:DIR``
 also written as ``actor.onnx`` (input ``obs``, output ``action``, the normaliser, squash and
 clip inside the graph) for other runtimes.
 
-Exported: PPO's Gaussian mean (clipped to the action range), SAC's squashed mean and TD3's
-actor, of an ``MlpPolicy`` with a flatten feature extractor and Tanh, ReLU or no activations;
-anything else is refused with an error naming what.
+Exported: PPO's Gaussian mean (clipped to the action range; squashed by a tanh under gSDE
+with ``squash_output``), SAC's squashed mean (bounded by ``clip_mean`` first under gSDE) and
+TD3's actor, of an ``MlpPolicy`` with a flatten feature extractor and Tanh, ReLU or no
+activations; anything else is refused with an error naming what.
 """
 
 from __future__ import annotations
@@ -63,6 +64,29 @@ def _sequence(modules: Any, what: str) -> list[tuple[Any, str]]:
     return pairs
 
 
+def _mean_layers(actor: Any) -> list[Any]:
+    """SAC's mean layer without the ``Hardtanh`` that gSDE's ``clip_mean`` puts after it
+    (:func:`mean_clip` gives its bound)."""
+    import torch
+
+    if isinstance(actor.mu, torch.nn.Sequential):
+        return [m for m in actor.mu if not isinstance(m, torch.nn.Hardtanh)]
+    return [actor.mu]
+
+
+def mean_clip(model: Any, algo: str) -> float | None:
+    """The bound on a SAC actor's mean before its tanh (gSDE's ``clip_mean``), or ``None``."""
+    import torch
+
+    mu = getattr(getattr(model.policy, "actor", None), "mu", None)
+    if algo != "sac" or not isinstance(mu, torch.nn.Sequential):
+        return None
+    bounds = [m for m in mu if isinstance(m, torch.nn.Hardtanh)]
+    if len(bounds) != 1 or bounds[0].min_val != -bounds[0].max_val or mu[-1] is not bounds[0]:
+        raise ExportError(f"cannot export a SAC mean layer {mu} (Linear, then one Hardtanh)")
+    return float(bounds[0].max_val)
+
+
 def actor_layers(model: Any, algo: str) -> tuple[list[tuple[Any, str]], str]:
     """The deterministic actor's layers and the output's squash (``clip`` or ``tanh``)."""
     from stable_baselines3.common.torch_layers import FlattenExtractor
@@ -77,13 +101,15 @@ def actor_layers(model: Any, algo: str) -> tuple[list[tuple[Any, str]], str]:
             # gSDE's deterministic action is the mean too: the same network.
             pass
         layers = _sequence(policy.mlp_extractor.policy_net, "PPO policy_net")
-        return [*layers, (policy.action_net, "identity")], "clip"
+        # Under gSDE with ``squash_output`` the mean goes through a tanh (SB3's TanhBijector).
+        squash = "tanh" if policy.squash_output else "clip"
+        return [*layers, (policy.action_net, "identity")], squash
     if algo == "sac":
         actor = policy.actor
         if not isinstance(actor.features_extractor, FlattenExtractor):
             raise ExportError("cannot export a SAC actor with a custom features extractor")
         layers = _sequence(actor.latent_pi, "SAC latent_pi")
-        return [*layers, (actor.mu, "identity")], "tanh"
+        return [*layers, *_sequence(_mean_layers(actor), "SAC mu")], "tanh"
     if algo == "td3":
         actor = policy.actor
         if not isinstance(actor.features_extractor, FlattenExtractor):
@@ -132,6 +158,7 @@ def export(source: str, out: Path, onnx: bool = False) -> dict[str, Any]:
         "observation_scales": [float(s) for s in env.observation_scales],
         "layers": manifest_layers,
         "squash": squash,
+        "mean_clip": mean_clip(sb3, model.algo),
         "action_clip": [-1.0, 1.0],
         "normalizer": None,
         "source": f"pretrained:{source}" if source in pretrained_names() else str(source),
@@ -152,17 +179,22 @@ def export(source: str, out: Path, onnx: bool = False) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     save_file(tensors, str(out / WEIGHTS))
     if onnx:
-        write_onnx(layers, squash, manifest["normalizer"], out / ONNX)
+        write_onnx(layers, squash, manifest["normalizer"], out / ONNX, manifest["mean_clip"])
         manifest["onnx"] = ONNX
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     return manifest
 
 
 def write_onnx(
-    layers: list[tuple[Any, str]], squash: str, normalizer: dict[str, Any] | None, path: Path
+    layers: list[tuple[Any, str]],
+    squash: str,
+    normalizer: dict[str, Any] | None,
+    path: Path,
+    bound: float | None = None,
 ) -> None:
     """The same actor as an ONNX graph ``obs (batch, n) float32 -> action (batch, m)``: the
-    normaliser in float64 as SB3's, the layers, the squash and the clip."""
+    normaliser in float64 as SB3's, the layers, the mean's ``bound`` (SAC's ``clip_mean``), the
+    squash and the clip."""
     import warnings
 
     import torch
@@ -190,6 +222,8 @@ def write_onnx(
                 z = (obs.double() - self.mean) / self.scale
                 obs = torch.clamp(z, -self.clip, self.clip).float()
             out = self.net(obs)
+            if bound is not None:
+                out = torch.clamp(out, -bound, bound)
             if squash == "tanh":
                 out = torch.tanh(out)
             return torch.clamp(out, -1.0, 1.0)

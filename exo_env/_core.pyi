@@ -125,6 +125,7 @@ class MlpPolicy:
         epsilon: float = 1e-8,
         clip_obs: float = 10.0,
         squash: str = "clip",
+        mean_clip: float | None = None,
     ) -> MlpPolicy: ...
     def predict(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
     @property

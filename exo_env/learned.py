@@ -71,6 +71,7 @@ class ExportedPolicy:
             epsilon=1e-8 if norm is None else norm["epsilon"],
             clip_obs=10.0 if norm is None else norm["clip_obs"],
             squash=self.manifest["squash"],
+            mean_clip=self.manifest.get("mean_clip"),
         )
         self.folder = folder
         self.env_id: str = self.manifest["env_id"]

@@ -79,6 +79,22 @@ def test_the_c_loop_gives_the_python_environments_episode_of_the_exported_agent(
         assert out["rmse"] == pytest.approx(rmse, rel=1e-12)
 
 
+def test_the_c_library_reads_the_mean_clip_as_python_does(example, tmp_path):
+    """An export whose mean is bounded before its squash (SAC's gSDE ``clip_mean``; here put on
+    the shipped residual's mean, tightly enough to change its episode) runs the same in C."""
+    from exo_env.learned import ExportedPolicy
+
+    bounded = tmp_path / "bounded"
+    shutil.copytree(EXPORT, bounded)
+    manifest = json.loads((bounded / "manifest.json").read_text())
+    (bounded / "manifest.json").write_text(json.dumps({**manifest, "mean_clip": 0.05}))
+    policy = ExportedPolicy(bounded)
+    out = run(example, str(bounded), "7", "--fast")
+    steps, rmse = python_rmse(policy, policy.make_env(), 7)
+    assert out["steps"] == steps and out["rmse"] == pytest.approx(rmse, rel=1e-12)
+    assert out["rmse"] != run(example, str(EXPORT), "7", "--fast")["rmse"]
+
+
 def test_the_c_loop_runs_a_classical_preset_as_the_python_policy_does(example):
     from baselines import make_policy
     from exo_env import BowdenForceEnv
@@ -112,3 +128,8 @@ def test_what_the_library_refuses_it_names(example, tmp_path):
     (bad / "manifest.json").write_text(json.dumps(manifest))
     done = subprocess.run([str(example), str(bad)], capture_output=True, text=True)
     assert done.returncode == 1 and "observation_names" in done.stderr
+    original = json.loads((EXPORT / "manifest.json").read_text())
+    for field, value in (("mean_clip", -1.0), ("squash", "sigmoid")):
+        (bad / "manifest.json").write_text(json.dumps({**original, field: value}))
+        done = subprocess.run([str(example), str(bad)], capture_output=True, text=True)
+        assert done.returncode == 1 and f"field {field}" in done.stderr, done.stderr

@@ -59,6 +59,53 @@ def test_sac_and_td3_actors_export(tmp_path, algo):
     assert np.max(np.abs(rust.predict(obs)[0] - want)) <= 1e-5
 
 
+@pytest.mark.parametrize(
+    ("algo", "settings"),
+    [
+        # SAC under gSDE bounds its mean by clip_mean (a Hardtanh) before the tanh.
+        ("sac", ["use_sde=true", "policy_kwargs={clip_mean: 0.5}", "learning_starts=128"]),
+        # PPO under gSDE with squash_output puts its mean through a tanh.
+        ("ppo", ["use_sde=true", "policy_kwargs={squash_output: true}"]),
+    ],
+)
+def test_gsde_actors_export_with_their_bound_and_squash(tmp_path, algo, settings):
+    """A trained model with large weights, so that its mean leaves the bound: the Rust
+    actions and the ONNX graph's are torch's."""
+    import torch
+
+    from agents.models import algorithm_class
+
+    args = ["--algo", algo, "--env", ENV, "--seed", "1", "--timesteps", "512", "--n-envs", "2"]
+    args += [a for s in ["batch_size=64", *settings] for a in ("--set", s)]
+    args += ["--eval-freq", "512", "--eval-episodes", "1", "--checkpoint-freq", "512"]
+    train.main([*args, "--no-progress", "--out", str(tmp_path / "run")])
+    path = tmp_path / "run" / "model.zip"
+    model = algorithm_class(algo).load(path, device="cpu")
+    torch.manual_seed(0)
+    with torch.no_grad():  # the residual actor starts at zero: weights drawn large instead
+        for p in model.policy.parameters():
+            p.normal_(0.0, 1.0)
+    model.save(path)
+    manifest = exporter.export(str(path), tmp_path / "export", onnx=True)
+    assert manifest["squash"] == "tanh"
+    assert manifest["mean_clip"] == (0.5 if algo == "sac" else None)
+    want_policy = load_policy(f"sb3:{path}")
+    rust = ExportedPolicy(tmp_path / "export")
+    obs = np.random.default_rng(0).standard_normal((4096, rust.observation_space.shape[0]))
+    obs = obs.astype(np.float32)
+    want, _ = want_policy.predictor.predict(obs, deterministic=True)
+    assert np.max(np.abs(rust.predict(obs)[0] - want)) <= 1e-5
+    if algo == "sac":  # the bound is reached: no action beyond tanh(0.5)
+        assert np.max(np.abs(want)) <= np.tanh(0.5) + 1e-6
+        assert np.mean(np.isclose(np.abs(want), np.tanh(0.5), atol=1e-6)) > 0.5
+    else:  # the tanh, not a clip, shapes actions near the ends
+        inside = (np.abs(want) > 0.5) & (np.abs(want) < 0.999)
+        assert inside.mean() > 0.05
+    onnxruntime = pytest.importorskip("onnxruntime")
+    session = onnxruntime.InferenceSession(str(tmp_path / "export" / "actor.onnx"))
+    assert np.max(np.abs(session.run(None, {"obs": obs})[0] - want)) <= 1e-5
+
+
 def test_what_cannot_be_exported_is_named():
     import torch
     from stable_baselines3 import PPO

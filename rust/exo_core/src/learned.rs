@@ -192,8 +192,23 @@ impl Normalizer {
 pub enum Squash {
     /// Clipped to [−1, 1] (PPO's Gaussian mean; TD3's actor, whose last layer is a tanh).
     Clip,
-    /// `tanh`, then clipped (SAC's squashed mean).
+    /// `tanh`, then clipped (SAC's squashed mean; PPO's mean under gSDE with `squash_output`).
     Tanh,
+}
+
+impl Squash {
+    /// From its name in an export's manifest (`clip`, `tanh`).
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "clip" => Ok(Self::Clip),
+            "tanh" => Ok(Self::Tanh),
+            other => Err(Error::Unknown {
+                kind: "squash",
+                name: other.to_string(),
+                allowed: "clip, tanh".into(),
+            }),
+        }
+    }
 }
 
 /// The deterministic actor of an exported policy.
@@ -202,6 +217,9 @@ pub struct Mlp {
     layers: Vec<Layer>,
     normalizer: Option<Normalizer>,
     squash: Squash,
+    /// The bound on the network's output before the squash (SAC's `clip_mean` under gSDE, a
+    /// `Hardtanh` after its mean layer), if any.
+    mean_clip: Option<f32>,
     /// The batch's observations (one per column) and each layer's outputs, kept between calls.
     input: DMatrix<f32>,
     outputs: Vec<DMatrix<f32>>,
@@ -249,10 +267,20 @@ impl Mlp {
             layers,
             normalizer,
             squash,
+            mean_clip: None,
             input,
             outputs,
             shards: Vec::new(),
         })
+    }
+
+    /// The same actor with its output bounded to ±`bound` before the squash (SAC's
+    /// `clip_mean`), `bound` in 1e-6 – 1e6.
+    pub fn with_mean_clip(mut self, bound: f64) -> Result<Self> {
+        crate::error::check_range("mean_clip", bound, 1.0e-6, 1.0e6)?;
+        self.mean_clip = Some(bound as f32);
+        self.shards.clear();
+        Ok(self)
     }
 
     /// Observation length.
@@ -306,6 +334,10 @@ impl Mlp {
         // The last output's columns are the rows of the actions.
         let last = self.outputs[self.outputs.len() - 1].as_slice();
         for (out, &v) in actions.iter_mut().zip(last) {
+            let v = match self.mean_clip {
+                Some(c) => v.clamp(-c, c),
+                None => v,
+            };
             let v = match self.squash {
                 Squash::Clip => v,
                 Squash::Tanh => tanh(v),
@@ -398,6 +430,7 @@ impl Mlp {
             layers: self.layers.clone(),
             normalizer: self.normalizer.clone(),
             squash: self.squash,
+            mean_clip: self.mean_clip,
             input: self.input.clone(),
             outputs: self.outputs.clone(),
             shards: Vec::new(),
@@ -444,5 +477,33 @@ mod tests {
         assert!(Mlp::new(vec![l1, l2], None, Squash::Clip).is_err());
         assert!(Layer::new(vec![1.0; 5], 2, vec![0.0; 3], Activation::Tanh).is_err());
         assert!(Activation::parse("gelu").is_err());
+        assert!(Squash::parse("sigmoid").is_err());
+        assert_eq!(Squash::parse("tanh").unwrap(), Squash::Tanh);
+    }
+
+    #[test]
+    fn the_mean_clip_bounds_the_output_before_the_tanh() {
+        // SAC under gSDE: tanh(clamp(x, -c, c)), so an output of 5 gives tanh(2), not tanh(5).
+        let layer = || Layer::new(vec![1.0], 1, vec![0.0], Activation::Identity).unwrap();
+        let mut clipped = Mlp::new(vec![layer()], None, Squash::Tanh)
+            .unwrap()
+            .with_mean_clip(2.0)
+            .unwrap();
+        let mut a = [0.0; 3];
+        clipped.act_batch(&[5.0, -5.0, 0.5], &mut a).unwrap();
+        for (got, want) in a
+            .iter()
+            .zip([2.0f64.tanh(), -(2.0f64.tanh()), 0.5f64.tanh()])
+        {
+            assert!(
+                (f64::from(*got) - want).abs() < 1e-6,
+                "{got} against {want}"
+            );
+        }
+        let plain = Mlp::new(vec![layer()], None, Squash::Tanh).unwrap();
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let err = plain.clone().with_mean_clip(bad).unwrap_err().to_string();
+            assert!(err.contains("mean_clip"), "{err}");
+        }
     }
 }

@@ -133,16 +133,17 @@ impl Export {
                 .map_err(|e| format!("manifest.json field normalizer: {e}"))?,
             ),
         };
-        let squash = match field(&manifest, "squash")?.as_str() {
-            Some("clip") => Squash::Clip,
-            Some("tanh") => Squash::Tanh,
-            other => {
-                return Err(format!(
-                    "manifest.json field squash is {other:?}; allowed: \"clip\", \"tanh\""
-                ))
+        let squash = Squash::parse(field(&manifest, "squash")?.as_str().unwrap_or("?"))
+            .map_err(|e| format!("manifest.json field squash: {e}"))?;
+        let mut mlp = Mlp::new(layers, normalizer, squash).map_err(|e| e.to_string())?;
+        match manifest.get("mean_clip") {
+            None | Some(Json::Null) => {}
+            Some(c) => {
+                mlp = mlp
+                    .with_mean_clip(c.as_f64().unwrap_or(f64::NAN))
+                    .map_err(|e| format!("manifest.json field mean_clip: {e}"))?;
             }
-        };
-        let mlp = Mlp::new(layers, normalizer, squash).map_err(|e| e.to_string())?;
+        }
         let keywords = field(&manifest, "env_kwargs")?
             .as_object()
             .ok_or("manifest.json field env_kwargs must be an object")?

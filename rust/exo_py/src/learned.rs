@@ -11,7 +11,8 @@ use crate::convert::to_py;
 /// The deterministic actor of an exported stable-baselines3 `MlpPolicy` (see
 /// `agents.export`): `layers` of `(weight (out, in) float32, bias (out,) float32,
 /// activation)`, the observation normaliser's `obs_mean`/`obs_var` (or `None`), and the
-/// output's `squash` (`"clip"` or `"tanh"`).
+/// output's `squash` (`"clip"` or `"tanh"`), and the bound `mean_clip` on the output before the
+/// squash (SAC's `clip_mean` under gSDE), or `None`.
 #[pyclass(module = "exo_env._core", name = "MlpPolicy")]
 pub struct MlpPolicy {
     pub(crate) mlp: Mlp,
@@ -20,7 +21,7 @@ pub struct MlpPolicy {
 #[pymethods]
 impl MlpPolicy {
     #[new]
-    #[pyo3(signature = (layers, obs_mean = None, obs_var = None, epsilon = 1e-8, clip_obs = 10.0, squash = "clip"))]
+    #[pyo3(signature = (layers, obs_mean = None, obs_var = None, epsilon = 1e-8, clip_obs = 10.0, squash = "clip", mean_clip = None))]
     fn new(
         layers: Vec<(PyReadonlyArray2<'_, f32>, PyReadonlyArray1<'_, f32>, String)>,
         obs_mean: Option<Vec<f64>>,
@@ -28,6 +29,7 @@ impl MlpPolicy {
         epsilon: f64,
         clip_obs: f64,
         squash: &str,
+        mean_clip: Option<f64>,
     ) -> PyResult<Self> {
         let mut built = Vec::with_capacity(layers.len());
         for (i, (w, b, act)) in layers.iter().enumerate() {
@@ -52,18 +54,12 @@ impl MlpPolicy {
                 ))
             }
         };
-        let squash = match squash {
-            "clip" => Squash::Clip,
-            "tanh" => Squash::Tanh,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "squash must be 'clip' or 'tanh', got {other:?}"
-                )))
-            }
-        };
-        Ok(Self {
-            mlp: Mlp::new(built, normalizer, squash).map_err(to_py)?,
-        })
+        let squash = Squash::parse(squash).map_err(to_py)?;
+        let mut mlp = Mlp::new(built, normalizer, squash).map_err(to_py)?;
+        if let Some(bound) = mean_clip {
+            mlp = mlp.with_mean_clip(bound).map_err(to_py)?;
+        }
+        Ok(Self { mlp })
     }
 
     /// Actions `(n, outputs)` float32 of observations `(n, inputs)` float32.
