@@ -100,7 +100,9 @@ def paired(result: dict[str, Any], other: dict[str, Any], by: float) -> dict[str
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="exo-evaluate", description=__doc__.split("\n\n")[0])
     p.add_argument(
-        "model", help="a model .zip, sb3:PATH, pretrained:NAME or baseline:PRESET (as exo-bench)"
+        "model",
+        help="a model .zip, sb3:PATH, rust:DIR (an export), pretrained:NAME or baseline:PRESET "
+        "(as exo-bench)",
     )
     p.add_argument("--env", help="environment id (checked against the model's)")
     p.add_argument("--conditions", choices=("heldout", "nominal"), default="heldout")

@@ -427,9 +427,9 @@ def parser() -> argparse.ArgumentParser:
         "--policy",
         action="append",
         metavar="[LABEL=]SPEC",
-        help="baseline:PRESET, sb3:PATH or pretrained:NAME (repeat; default: the five presets, "
-        "their adaptive and robust versions, on a named rig with presets tuned for it the FFPD "
-        "family's, the oracles and the shipped agents)",
+        help="baseline:PRESET, sb3:PATH, rust:DIR or pretrained:NAME (repeat; default: the five "
+        "presets, their adaptive and robust versions, on a named rig with presets tuned for it "
+        "the FFPD family's, the oracles and the shipped agents)",
     )
     p.add_argument(
         "--grid",
