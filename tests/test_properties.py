@@ -28,6 +28,8 @@ DRAWN = [
     "force_cutoff",
     "force_delay",
     "friction_speed_coeff",
+    "friction_viscous",
+    "friction_static_ratio",
     "loop_rejection",
 ]
 
