@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.reproduce import KNEE_RUNS, Runs
+from baselines.reproduce import Runs
 
 
 def explanations(runs: Runs) -> dict[str, str]:
     """Why a row of the paper set disagrees, from the model's mechanisms and the runs' numbers."""
     m = runs.metrics
     tp = m["friction"]["peak_tension_motor"]
-    pid, pd, ff, k1, k2 = (m[k] for k in KNEE_RUNS)
+    pd, pid, ff, k1, k2 = (m[k] for k in ("pd", "pid_pid", "ffpd", "dob_ffpd_k1", "dob_ffpd_k2"))
     trace = runs.traces["pid_pid"]
     tension = float(np.max(trace["tension_motor"]))
     fast = max(pid["fast1_response"], pid["fast2_response"])

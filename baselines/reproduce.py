@@ -18,6 +18,9 @@ computed on gait cycles 2 and 3 (cycle 1 starts from the pre-tension):
   0.8–0.95 s, second fast peak 0.95–1.1 s), next to the command's;
 - overshoot: the largest excess of force over command in 1.05–1.25 s of the cycle (the paper's
   "at 1.2 s").
+
+A row of the paper's claims shows its effect when the mean of the two cycles does and each cycle
+alone does too (:func:`comparison_rows`).
 """
 
 from __future__ import annotations
@@ -79,29 +82,32 @@ class RunEndedEarly(RuntimeError):
     target", which is another outcome."""
 
 
-def knee_metrics(trace: dict[str, np.ndarray]) -> dict[str, float]:
-    """Lag, peak responses and overshoot of a knee-profile trace, averaged over cycles 2–3;
-    :class:`RunEndedEarly` where the trace ends before one of their windows."""
+def knee_metrics(
+    trace: dict[str, np.ndarray], cycles: tuple[int, ...] = CYCLES
+) -> dict[str, float]:
+    """Lag, peak responses and overshoot of a knee-profile trace, averaged over ``cycles``
+    (zero-based; cycles 2–3 by default); :class:`RunEndedEarly` where the trace ends before one
+    of their windows."""
     t, f, ref = trace["time"], trace["force"], trace["force_ref"]
     for window in (LAG_WINDOW, *PEAK_WINDOWS.values(), OVERSHOOT_WINDOW):
-        for a, b in _cycle_windows(window):
+        for a, b in _cycle_windows(window, cycles):
             if not ((t >= a) & (t < b)).any():
                 raise RunEndedEarly(
                     f"the run ends at {t[-1]:.3f} s, before the metrics' window {a:.2f}–{b:.2f} s "
                     "(the environment terminated it)"
                 )
-    lag = np.mean([window_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW)])
+    lag = np.mean([window_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW, cycles)])
     out = {"lag": float(lag)}
     for name, window in PEAK_WINDOWS.items():
         resp, cmd = [], []
-        for a, b in _cycle_windows(window):
+        for a, b in _cycle_windows(window, cycles):
             inside = (t >= a) & (t < b)
             resp.append(f[inside].max())
             cmd.append(ref[inside].max())
         out[f"{name}_response"] = float(np.mean(resp))
         out[f"{name}_command"] = float(np.mean(cmd))
     over = []
-    for a, b in _cycle_windows(OVERSHOOT_WINDOW):
+    for a, b in _cycle_windows(OVERSHOOT_WINDOW, cycles):
         inside = (t >= a) & (t < b)
         over.append(max(0.0, float((f[inside] - ref[inside]).max())))
     out["overshoot"] = float(np.mean(over))
@@ -245,8 +251,42 @@ ROLES = (
 
 def comparison_rows(runs: Runs, set_name: str = "paper") -> list[tuple[str, str, str, bool, str]]:
     """(experiment, paper, simulation, same effect, note) for each line of the paper's claims,
-    with the controller set ``set_name``."""
-    m = runs.metrics
+    with the controller set ``set_name``.
+
+    The figures are the mean of the measured gait cycles (:data:`CYCLES`); a row shows the
+    paper's effect when it does there and in each cycle alone, since a run that shows it in one
+    cycle and not in the next does not repeat the paper's experiment. The simulation's text
+    names a cycle that does not, with that cycle's figures."""
+    rows = mean_rows(runs, set_name)
+    each = [_rows(_cycle_metrics(runs, set_name, c), set_name) for c in CYCLES]
+    out = []
+    for i, (experiment, paper, sim, same, note) in enumerate(rows):
+        failing = [
+            (c, cycle[i][2]) for c, cycle in zip(CYCLES, each, strict=True) if not cycle[i][3]
+        ]
+        if same and failing:
+            sim += "; " + "; ".join(f"not in cycle {c + 1} alone ({text})" for c, text in failing)
+        out.append((experiment, paper, sim, same and not failing, note))
+    return out
+
+
+def mean_rows(runs: Runs, set_name: str = "paper") -> list[tuple[str, str, str, bool, str]]:
+    """:func:`comparison_rows` judged on the mean of the cycles alone."""
+    return _rows(runs.metrics, set_name)
+
+
+def _cycle_metrics(runs: Runs, set_name: str, cycle: int) -> dict[str, dict[str, float]]:
+    """The metrics :func:`_rows` reads, of the set ``set_name``'s runs in gait cycle ``cycle``
+    alone (zero-based)."""
+    m = {"friction": runs.metrics["friction"]}
+    for k in KNEE_RUNS:
+        name = run_name(k, set_name)
+        m[name] = knee_metrics(runs.traces[name], (cycle,))
+    return m
+
+
+def _rows(m: dict[str, dict[str, float]], set_name: str) -> list[tuple[str, str, str, bool, str]]:
+    """:func:`comparison_rows` of the metrics ``m`` alone."""
     pd, pid, ff, k1, k2 = (m[run_name(k, set_name)] for k in KNEE_RUNS)
     loss = m["friction"]["loss_at_peak"]
     rows = []

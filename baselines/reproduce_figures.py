@@ -20,7 +20,11 @@ def _plt():
     return plt
 
 
-def _cycle(trace, k=1):
+#: The gait cycle the knee figures draw (zero-based: the second).
+FIGURE_CYCLE = 1
+
+
+def _cycle(trace, k=FIGURE_CYCLE):
     t = trace["time"]
     inside = (t >= k * PERIOD) & (t < (k + 1) * PERIOD + 0.15)
     return inside, t[inside] - k * PERIOD

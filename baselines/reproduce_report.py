@@ -15,12 +15,14 @@ from baselines.reproduce import (
     SETS,
     Runs,
     comparison_rows,
+    mean_rows,
     paper_numbers,
     roles,
     rows_shown,
     run_name,
     tuned_set,
 )
+from baselines.reproduce_figures import FIGURE_CYCLE
 
 
 def _claims_table(rows, roles=None) -> list[str]:
@@ -106,7 +108,9 @@ def report(
         "",
         *_claims_table(rows, row_roles),
         "",
-        "How each row is judged:",
+        "How each row is judged (on the mean of gait cycles 2 and 3, and on each of them alone:",
+        "a row shows the paper's effect when it does in all three, and the simulation column",
+        "names a cycle that does not, with its figures):",
         "",
         *[f"- {experiment}: {note}" for experiment, _, _, _, note in rows],
         "",
@@ -184,7 +188,15 @@ def report(
     from baselines.disagreements import explanations
 
     why = explanations(runs)
+    in_the_mean = {r[0] for r in mean_rows(runs, "paper") if r[3]}
     for experiment, paper, sim, _, _ in disagreements:
-        lines.append(f"- **{experiment}** — paper: {paper}; simulation: {sim}. {why[experiment]}")
+        because = (
+            "The run does not repeat from one gait cycle to the next: the mean of cycles 2 and 3 "
+            "shows the paper's effect, a cycle alone does not (the figures draw cycle "
+            f"{FIGURE_CYCLE + 1})."
+            if experiment in in_the_mean
+            else why[experiment]
+        )
+        lines.append(f"- **{experiment}** — paper: {paper}; simulation: {sim}. {because}")
     lines.append("")
     return "\n".join(lines)

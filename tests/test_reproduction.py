@@ -56,6 +56,29 @@ def test_the_viscous_rig_favours_the_stiffer_spring_as_its_explanation_says():
     assert k1["overshoot"] > k2["overshoot"]
 
 
+def test_a_row_shows_the_effect_only_when_each_cycle_does():
+    # DOB+FFPD's force delayed by 150 ms in cycle 2 alone: the mean of cycles 2 and 3 still
+    # lags 20 % less than PD, cycle 2 alone does not, so the row does not show the effect and
+    # names the cycle; the other rows are as before.
+    runs = reproduce.run_all(sweep=False)
+    before = reproduce.comparison_rows(runs)
+    trace = dict(runs.traces["dob_ffpd_k1"])
+    force, t = trace["force"].copy(), trace["time"]
+    cycle = np.flatnonzero((t >= reproduce.PERIOD) & (t < 2 * reproduce.PERIOD))
+    force[cycle] = trace["force"][cycle - 150]
+    trace["force"] = force
+    runs.traces["dob_ffpd_k1"] = trace
+    runs.metrics["dob_ffpd_k1"] = reproduce.knee_metrics(trace)
+    row = "DOB + FFPD: phase lag in 0–0.4 s, against PD"
+    mean = {r[0]: r for r in reproduce.mean_rows(runs)}
+    after = {r[0]: r for r in reproduce.comparison_rows(runs)}
+    assert mean[row][3] and not after[row][3]
+    assert "not in cycle 2 alone" in after[row][2] and "cycle 3" not in after[row][2]
+    assert {r[0]: r[3] for r in before}[row]
+    unchanged = [r for r in before if r[0] not in (row, "DOB + FFPD, k1 against k2")]
+    assert all(after[r[0]][3] == r[3] for r in unchanged)
+
+
 def test_a_run_that_ended_early_is_named_as_such():
     # A knee run the environment terminated after 3.2 s, before the third cycle's second fast
     # peak: its metrics would need samples it does not have.
