@@ -427,9 +427,11 @@ class TrainConfig:
         if env_kwargs is not None and not isinstance(env_kwargs, dict):
             raise ConfigError(f"hyperparams.env_kwargs must be a mapping, got {env_kwargs!r}")
         normalize_flags(self.hyperparams.get("normalize"))
+        from agents.ranges import check_ranges
         from agents.schedules import check_schedules
 
         check_schedules(self.algo, self.hyperparams)
+        check_ranges(self.algo, self.hyperparams)
         if not isinstance(self.deployment, dict):
             raise ConfigError(f"deployment must be a mapping, got {self.deployment!r}")
         for key in self.deployment:

@@ -12,7 +12,9 @@ the keywords of the algorithm's stable-baselines3 class and the project's own (`
 ``n_timesteps``, ``policy``, ``normalize``, ``zero_init_actor``, ``env_kwargs``;
 ``critic_warmup`` for SAC and TD3, ``action_noise_std`` for TD3), an ``env_kwargs`` entry
 against the environment's keywords (``exo_env.env_specs()``), a ``policy_kwargs`` entry against
-the policy's; a misspelt key, a missing file, or values the environments refuse are usage
+the policy's, a numeric hyperparameter against its range (:mod:`agents.ranges`: ``gamma`` in
+(0, 1], PPO's ``batch_size`` at least 2, ...); a misspelt key, a missing file, a value out of
+range, or values the environments refuse are usage
 errors (exit status 2) that name the key or file and suggest the closest valid name, and no
 run folder is left behind. The command line resolves them into a
 :class:`agents.config.TrainConfig`, as ``agents.sweep`` does for its trials, and :func:`train`

@@ -112,3 +112,43 @@ def test_a_bad_schedule_is_a_clear_error_naming_the_hyperparameter(name, value):
     message = rf"hyperparams\.{name} must be a positive number or lin_"
     with pytest.raises(ConfigError, match=message):
         TrainConfig("ppo", ENV, hyperparams={name: value})
+
+
+@pytest.mark.parametrize(
+    ("algo", "name", "value", "allowed"),
+    [
+        ("ppo", "gamma", 2.0, r"a number in \(0, 1\]"),
+        ("ppo", "gamma", 0.0, r"a number in \(0, 1\]"),
+        ("ppo", "batch_size", 1, "an integer of at least 2"),
+        ("ppo", "n_steps", -3, "an integer of at least 2"),
+        ("ppo", "n_steps", 2.5, "an integer of at least 2"),
+        ("ppo", "n_epochs", 0, "an integer of at least 1"),
+        ("ppo", "ent_coef", -0.5, "a number of at least 0"),
+        ("ppo", "gae_lambda", float("nan"), r"a number in \[0, 1\]"),
+        ("ppo", "target_kl", 0.0, "a number above 0 or null"),
+        ("sac", "tau", 0.0, r"a number in \(0, 1\]"),
+        ("sac", "buffer_size", 0, "an integer of at least 1"),
+        ("sac", "ent_coef", "auto_x", "a number of at least 0 or 'auto' or 'auto_<number>'"),
+        ("td3", "learning_starts", -1, "an integer of at least 0"),
+        ("td3", "policy_delay", 0, "an integer of at least 1"),
+    ],
+)
+def test_a_hyperparameter_out_of_its_range_is_refused_before_training(algo, name, value, allowed):
+    # What stable-baselines3 would stop on with an AssertionError in its constructor, or train
+    # into NaN, is a clear error naming the key and its range.
+    with pytest.raises(ConfigError, match=rf"hyperparams\.{name} must be {allowed}, got"):
+        TrainConfig(algo, ENV, hyperparams={name: value})
+
+
+@pytest.mark.parametrize(
+    ("algo", "hyperparams"),
+    [
+        ("ppo", {"gamma": 1.0, "batch_size": 2, "n_steps": 2, "target_kl": None, "ent_coef": 0}),
+        ("sac", {"ent_coef": "auto", "batch_size": 1, "gradient_steps": -1, "tau": 1.0}),
+        ("sac", {"ent_coef": "auto_0.1", "learning_starts": 0}),
+        ("sac", {"ent_coef": 0.05}),
+        ("td3", {"policy_delay": 1, "target_policy_noise": 0.0, "buffer_size": 1}),
+    ],
+)
+def test_hyperparameters_at_the_ends_of_their_ranges_are_taken(algo, hyperparams):
+    assert TrainConfig(algo, ENV, hyperparams=hyperparams).hyperparams == hyperparams

@@ -748,6 +748,14 @@ CASES = [
         r"linear fall to 0 over training, e\.g\. lin_3e-4\), got 'lin_fast'",
     ),
     Case(
+        "cli-train-range",
+        "command line",
+        "exo-train --set gamma=2 --timesteps 256",
+        _cli(_train, ["--set", "gamma=2", "--timesteps", "256"]),
+        SystemExit,
+        r"hyperparams\.gamma must be a number in \(0, 1\], got 2",
+    ),
+    Case(
         "cli-train-env-key",
         "command line",
         "exo-train --set env_kwargs.residual_scal=0.5 --timesteps 256",
