@@ -36,7 +36,8 @@ episodes after those it had started (:mod:`agents.episodes`: a resumed run never
 first episodes). SIGINT or SIGTERM stops training at the next
 step, saves a checkpoint, prints the ``--resume`` command and exits with status 128 + the
 signal number; a further SIGINT or SIGTERM while the checkpoint is being written is held (with
-a message) until it is complete.
+a message) until it is complete. A run whose update diverges (a policy distribution of NaN or zero
+scale) stops with exit status 1 and a message naming the step (:mod:`agents.diverged`).
 
 Residual-learning practice (Silver et al. 2018, "Residual Policy Learning"): with
 ``zero_init_actor`` the actor's last layer starts at zero, so a residual agent starts exactly at
@@ -70,6 +71,7 @@ from agents.config import (
     load_yaml,
     out_of_range,
 )
+from agents.diverged import TrainingDiverged, diverged, divergence
 from agents.models import (
     CONFIG_FILE,
     MODEL_FILE,
@@ -309,13 +311,18 @@ def train(
     remaining = max(config.total_timesteps - model.num_timesteps, 0)
     # Inside, SIGINT and SIGTERM stop training and are then held until the files are written.
     with stop:
-        model.learn(
-            total_timesteps=remaining,
-            callback=callbacks,
-            progress_bar=progress,
-            reset_num_timesteps=resume is None,
-            tb_log_name=config.algo,
-        )
+        try:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callbacks,
+                progress_bar=progress,
+                reset_num_timesteps=resume is None,
+                tb_log_name=config.algo,
+            )
+        except ValueError as err:
+            if not diverged(err):
+                raise
+            raise TrainingDiverged(divergence(config, model.num_timesteps, out)) from None
         wall = time.perf_counter() - start
         config.wall_time_s = round(wall + previous_wall, 1)
         config.timesteps = int(model.num_timesteps)
@@ -570,6 +577,9 @@ def main(argv: list[str] | None = None) -> None:
         )
     except ConfigError as err:  # a bad --set value or a run's config.yml that cannot be used
         p.error(str(err))
+    except TrainingDiverged as err:
+        print(f"{p.prog}: error: {err}", file=sys.stderr)
+        raise SystemExit(1) from None
     except SystemExit as err:  # a check before training began (the run folder, a checkpoint)
         if isinstance(err.code, str):
             p.error(err.code.removeprefix("error: "))

@@ -181,6 +181,22 @@ def test_bad_normalize_setting_is_a_clear_error(tmp_path, capsys):
     assert "exo-train: error: normalize must be" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("algo", "hint"), [("ppo", " or max_grad_norm."), ("sac", ".")])
+def test_a_diverging_run_stops_with_a_message_and_its_checkpoints(tmp_path, capsys, algo, hint):
+    # A learning rate far too large: the first updates leave the policy's distribution with
+    # NaN or a zero scale, and torch would refuse to sample from it deep inside SB3.
+    out = tmp_path / "run"
+    args = ["--algo", algo, "--env", "exo_env/BowdenForce-v0", "--timesteps", "4096"]
+    args += ["--n-envs", "2", "--set", "learning_rate=10000", "--set", "batch_size=64"]
+    args += ["--set", "n_steps=64" if algo == "ppo" else "learning_starts=100"]
+    with pytest.raises(SystemExit) as info:
+        train.main([*args, "--checkpoint-freq", "128", "--no-progress", "--out", str(out)])
+    assert info.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("exo-train: error: training diverged at step ")
+    assert f"lower learning_rate (now 10000){hint}" in err and str(out / "checkpoints") in err
+
+
 def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
     import torch
     from stable_baselines3 import PPO
