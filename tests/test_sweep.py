@@ -183,12 +183,14 @@ def test_every_configuration_is_checked_before_ray_starts(tmp_path, capsys, chan
 
 
 def test_a_sweep_whose_trial_failed_exits_non_zero(tmp_path, capsys):
-    """A value that passes the checks but that the algorithm refuses (PPO's batch_size must
-    exceed 1) fails the trial: the table says so and the exit status is 1, not 0."""
+    """A value that passes the checks but with which training fails (a learning rate of 10⁴:
+    the first update diverges) fails the trial: the table says so and the exit status is 1,
+    not 0."""
     import yaml
 
     config = tmp_path / "tiny.yml"
-    sweep = {**TINY, "grid": {"n_steps": [128], "batch_size": [1]}, "timesteps": 256}
+    grid = {"n_steps": [64], "batch_size": [64], "learning_rate": [1e4]}
+    sweep = {**TINY, "grid": grid, "timesteps": 512}
     config.write_text(yaml.safe_dump(sweep))
     with pytest.raises(SystemExit) as info:
         main([str(config), "--out", str(tmp_path / "out"), "--cpus", "1", "--quiet"])
@@ -198,3 +200,4 @@ def test_a_sweep_whose_trial_failed_exits_non_zero(tmp_path, capsys):
     assert "| 0 (1 failed) |" in captured.out
     trials = list(csv.DictReader((tmp_path / "out" / "tiny" / "trials.csv").open()))
     assert [t["status"].split(":")[0] for t in trials] == ["error"]
+    assert "training diverged" in trials[0]["status"]
