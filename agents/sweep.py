@@ -34,8 +34,9 @@ A sweep file::
 Before Ray starts, every configuration is resolved as its trials will resolve it: each key of
 ``grid`` and ``search`` is checked as ``exo-train --set`` checks one (the algorithm's keywords,
 the project's, the environment's for ``env_kwargs.*``, the policy's for ``policy_kwargs.*``)
-and one environment is built per configuration (a search-space entry at its lower bound or
-first choice), so a misspelt key or a value the environment refuses is a usage error (exit
+and one environment is built per configuration (a search-space entry at either bound and at
+each choice), so a misspelt key, a value out of its range (``agents.ranges``) or a value the
+environment refuses is a usage error (exit
 status 2) naming the sweep file and the key, with the closest valid name. A sweep in which a
 trial failed exits with status 1 (the errors are in ``trials.csv``'s ``status`` column;
 ``--resume`` reruns those trials), one with unfinished trials with status 130.
@@ -187,9 +188,10 @@ class Sweep:
         """Every configuration (algorithm × environment × grid point) resolved as its trials
         resolve it, each hyperparameter key of the grid and of the search space checked
         (:func:`agents.config.check_hyperparams`) and one environment built per distinct set
-        of environment keywords (a search-space entry at its lower bound or first choice), so
-        that a misspelt key or a value the environment refuses is a :class:`SweepError` before
-        any trial starts; returns the number of configurations."""
+        of environment keywords (the search space at its lower bounds or first choices, and each
+        entry at its upper bound or other choices), so that a misspelt key, a value out of its
+        range or one the environment refuses is a :class:`SweepError` before any trial starts;
+        returns the number of configurations."""
         from agents.config import (
             ConfigError,
             TrainConfig,
@@ -198,14 +200,18 @@ class Sweep:
             set_dotted,
         )
 
-        search = {}
-        for key, spec in self.search.items():
-            kind, args = next(iter(spec.items()))
-            search[key] = args[0]
+        # The search space at its lower bounds (first choices), then each entry at its other
+        # end (each other choice) in turn.
+        ends = {key: next(iter(spec.values())) for key, spec in self.search.items()}
+        first = {key: args[0] for key, args in ends.items()}
+        variants = [first] + [
+            {**first, key: value} for key, args in ends.items() for value in args[1:]
+        ]
         built: set[str] = set()
-        count = 0
-        for algo, env_id, point in itertools.product(self.algos, self.env_ids, self.grid_points()):
-            count += 1
+        points = self.grid_points()
+        for algo, env_id, point, search in itertools.product(
+            self.algos, self.env_ids, points, variants
+        ):
             name = label(algo, env_id, {**point, **search})
             try:
                 config = TrainConfig.resolve(
@@ -218,7 +224,10 @@ class Sweep:
                 check_hyperparams(
                     algo, env_id, config.hyperparams, f"{source}: search", search.items()
                 )
-                config.validate()
+                try:
+                    config.validate()
+                except ConfigError as err:
+                    raise ConfigError(f"{source}: configuration {name}: {err}") from None
                 kwargs = config.env_kwargs
                 key = json.dumps([env_id, kwargs], sort_keys=True, default=repr)
                 if key not in built:
@@ -226,7 +235,7 @@ class Sweep:
                     built.add(key)
             except ConfigError as err:
                 raise SweepError(str(err)) from None
-        return count
+        return len(self.algos) * len(self.env_ids) * len(points)
 
     def grid_points(self) -> list[dict[str, Any]]:
         keys = list(self.grid)

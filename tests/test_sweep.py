@@ -164,8 +164,25 @@ def test_an_unreachable_ray_address_is_a_usage_error_within_seconds(tmp_path):
             "residual_scale",
         ),
         ({"seeds": [0, 100000]}, "tiny.yml: seeds must be below 100000, got 100000"),
+        (
+            {"search": {"gamma": {"uniform": [0.9, 1.2]}}},
+            "gamma=1.2_n_steps=128: hyperparams.gamma must be a number in (0, 1], got 1.2",
+        ),
+        (
+            {"search": {"n_epochs": {"choice": [4, 0]}}},
+            "n_epochs=0_n_steps=128: hyperparams.n_epochs must be an integer of at least 1, got 0",
+        ),
     ],
-    ids=["env-key", "algorithm-key", "search-key", "one-algorithm", "env-value", "seed"],
+    ids=[
+        "env-key",
+        "algorithm-key",
+        "search-key",
+        "one-algorithm",
+        "env-value",
+        "seed",
+        "search-upper-bound",
+        "search-choice",
+    ],
 )
 def test_every_configuration_is_checked_before_ray_starts(tmp_path, capsys, change, message):
     import ray
