@@ -20,7 +20,8 @@ computed on gait cycles 2 and 3 (cycle 1 starts from the pre-tension):
   "at 1.2 s").
 
 A row of the paper's claims shows its effect when the mean of the two cycles does and each cycle
-alone does too (:func:`comparison_rows`).
+alone does too (:func:`comparison_rows`); a number of the paper's comes within ±30 % on the same
+terms (:func:`numbers_within`).
 """
 
 from __future__ import annotations
@@ -383,10 +384,29 @@ PAPER_NUMBERS: tuple[tuple[str, float, str, str, str], ...] = (
 )
 
 
+#: How close a simulated number must come to the paper's: within ±30 %.
+TOLERANCE = 0.3
+
+
 def paper_numbers(runs: Runs) -> list[tuple[str, float, float, str]]:
     """(quantity, paper, simulation, role) for each number the paper gives, paper set."""
     m = runs.metrics
     return [(q, paper, m[run][key], role) for q, paper, run, key, role in PAPER_NUMBERS]
+
+
+def number_cycles(runs: Runs) -> list[list[float]]:
+    """Each of :func:`paper_numbers`' figures in each gait cycle of :data:`CYCLES` alone."""
+    cycles = [_cycle_metrics(runs, "paper", c) for c in CYCLES]
+    return [[m[run][key] for m in cycles] for _, _, run, key, _ in PAPER_NUMBERS]
+
+
+def numbers_within(runs: Runs) -> list[bool]:
+    """Whether each of :func:`paper_numbers` comes within ±:data:`TOLERANCE` of the paper's,
+    in the mean and in each cycle alone (as a row shows its effect: :func:`comparison_rows`)."""
+    return [
+        all(abs(v / paper - 1.0) <= TOLERANCE for v in (sim, *each))
+        for (_, paper, sim, _), each in zip(paper_numbers(runs), number_cycles(runs), strict=True)
+    ]
 
 
 def _ratio(metrics: dict[str, float], peak: str) -> float:

@@ -8,14 +8,18 @@ from __future__ import annotations
 
 from baselines.reproduce import (
     ADAPTIVE_RUNS,
+    CYCLES,
     FFPD_FIT,
     FITTED,
     KNEE_RUNS,
     RIG_TEXT,
     SETS,
+    TOLERANCE,
     Runs,
     comparison_rows,
     mean_rows,
+    number_cycles,
+    numbers_within,
     paper_numbers,
     roles,
     rows_shown,
@@ -119,11 +123,22 @@ def report(
         "| quantity | paper | simulation | simulation / paper | within ±30 %? | role |",
         "|---|---|---|---|---|---|",
     ]
-    for quantity, paper, sim, role in numbers:
+    for (quantity, paper, sim, role), within, each in zip(
+        numbers, numbers_within(runs), number_cycles(runs), strict=True
+    ):
         ratio = sim / paper
+        cycles = ""
+        if not within and abs(ratio - 1) <= TOLERANCE:
+            cycles = (
+                " ("
+                + ", ".join(
+                    f"cycle {c + 1} alone {v:.3g}" for c, v in zip(CYCLES, each, strict=True)
+                )
+                + ")"
+            )
         lines.append(
-            f"| {quantity} | {paper:g} | {sim:.3g} | {ratio:.2f} | "
-            f"{'yes' if abs(ratio - 1) <= 0.3 else 'no'} | {role} |"
+            f"| {quantity} | {paper:g} | {sim:.3g}{cycles} | {ratio:.2f} | "
+            f"{'yes' if within else 'no'} | {role} |"
         )
     lines += [
         "",

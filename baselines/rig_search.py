@@ -244,7 +244,7 @@ def evaluate(rig: dict[str, float]) -> dict:
         "ended_early": False,
         "rows": [bool(r[3]) for r in rep.comparison_rows(runs)],
         "numbers": [float(sim) for _, _, sim, _ in numbers],
-        "within": [abs(sim / p - 1.0) <= 0.3 for _, p, sim, _ in numbers],
+        "within": rep.numbers_within(runs),
         "labels": list(LABELS),
         "pd": {k: float(runs.metrics["pd"][k]) for k in paper.PD_RUN},
         "rmse_k1_k2": [float(runs.metrics[k]["rmse"]) for k in ("dob_ffpd_k1", "dob_ffpd_k2")],

@@ -57,6 +57,7 @@ def static_friction() -> list[dict[str, Any]]:
             "misfit": ffpd_misfit_on(rig),
             "rows": int(sum(result["rows"][1:])),
             "within": int(sum(result["within"])),
+            "within_each": dict(zip(result["labels"], result["within"], strict=True)),
             "numbers": dict(zip(result["labels"], result["numbers"], strict=True)),
         }
 
@@ -328,13 +329,28 @@ def static_report(static: list[dict[str, Any]]) -> list[str]:
             )
     plain = static[0]["nominal"]
     keeping = [
-        r
+        (e["ratio"], r)
         for e in static
         for r in (e["nominal"], e["kept_run"])
         if r is not None and abs(r["share"] - FRICTION_SHARE) <= FRICTION_TOLERANCE
     ]
-    same = all(r["rows"] == plain["rows"] and r["within"] == plain["within"] for r in keeping)
-    better = min(r["misfit"] for r in keeping) < plain["misfit"]
+    rows_same = all(r["rows"] == plain["rows"] for _, r in keeping)
+    from baselines import reproduce as rep
+
+    paper_value = {q: v for q, v, *_ in rep.PAPER_NUMBERS}
+
+    def moved_text(ratio: float, r: dict[str, Any], label: str) -> str:
+        mean_within = abs(r["numbers"][label] / paper_value[label] - 1.0) <= rep.TOLERANCE
+        why = " (within in the mean of the gait cycles, not in each)" if mean_within else ""
+        return f"{label} at ρ_s = {ratio:g}{why}"
+
+    moved = [
+        moved_text(ratio, r, label)
+        for ratio, r in keeping
+        for label, within in r["within_each"].items()
+        if within != plain["within_each"][label]
+    ]
+    better = min(r["misfit"] for _, r in keeping) < plain["misfit"]
     lines += [
         "",
         "While the slow pull slides steadily its share is the sliding law's, 1 − e^{−μΘ}, whatever",
@@ -343,10 +359,12 @@ def static_report(static: list[dict[str, Any]]) -> list[str]:
         "at a sliding μΘ that falls as ρ_s rises. So the rigs that keep the",
         "paper's 43 % are the ones whose slow pull does not stick and slip: the nominal μΘ with",
         "ρ_s below the onset. On them the reproduction shows "
+        + ("the same rows" if rows_same else "other rows (the table)")
+        + " and "
         + (
-            "the same rows and numbers as without static friction"
-            if same
-            else "other rows or numbers than without static friction (the table)"
+            "the same numbers within ±30 % as without static friction"
+            if not moved
+            else "the same numbers within ±30 % as without static friction but " + ", ".join(moved)
         )
         + (
             ", and the FFPD misfit falls."

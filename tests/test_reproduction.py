@@ -79,6 +79,26 @@ def test_a_row_shows_the_effect_only_when_each_cycle_does():
     assert all(after[r[0]][3] == r[3] for r in unchanged)
 
 
+def test_a_number_is_within_30_percent_only_when_each_cycle_is():
+    # DOB+FFPD k1's second fast peak cut to 60 % in cycle 2 alone: the mean stays within ±30 %
+    # of the paper's 80 N, cycle 2 does not, so the number is not within.
+    runs = reproduce.run_all(sweep=False)
+    index = [q for q, *_ in reproduce.PAPER_NUMBERS].index("DOB + FFPD second fast peak, k1 (N)")
+    assert reproduce.numbers_within(runs)[index]
+    trace = dict(runs.traces["dob_ffpd_k1"])
+    t, force = trace["time"], trace["force"].copy()
+    start = reproduce.PERIOD + reproduce.PEAK_WINDOWS["fast2"][0]
+    peak = (t >= start) & (t < reproduce.PERIOD + reproduce.PEAK_WINDOWS["fast2"][1])
+    force[peak] *= 0.6
+    trace["force"] = force
+    runs.traces["dob_ffpd_k1"] = trace
+    runs.metrics["dob_ffpd_k1"] = reproduce.knee_metrics(trace)
+    mean = reproduce.paper_numbers(runs)[index][2]
+    cycle2, cycle3 = reproduce.number_cycles(runs)[index]
+    assert abs(mean / 80.0 - 1.0) <= 0.3 and abs(cycle2 / 80.0 - 1.0) > 0.3
+    assert not reproduce.numbers_within(runs)[index]
+
+
 def test_a_run_that_ended_early_is_named_as_such():
     # A knee run the environment terminated after 3.2 s, before the third cycle's second fast
     # peak: its metrics would need samples it does not have.
