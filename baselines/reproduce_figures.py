@@ -49,6 +49,13 @@ def figure_friction(trace, path: Path) -> None:
     plt.close(fig)
 
 
+def _next_cycle(ax, trace, color: str, label: str) -> None:
+    """The force of the cycle after :data:`FIGURE_CYCLE` (the metrics' other one), dotted: a
+    run that does not repeat from cycle to cycle shows it."""
+    inside, t = _cycle(trace, FIGURE_CYCLE + 1)
+    ax.plot(t, trace["force"][inside], color, ls=":", lw=1, label=label)
+
+
 def figure_knee(trace, title: str, path: Path, extra=None) -> None:
     """Force response, speed response and speed integral (the paper's Figs. 10–12 layout)."""
     plt = _plt()
@@ -56,7 +63,8 @@ def figure_knee(trace, title: str, path: Path, extra=None) -> None:
     inside, t = _cycle(trace)
     a, b, c = axes
     a.plot(t, trace["force_ref"][inside], "k--", lw=1, label="command $F_d$")
-    a.plot(t, trace["force"][inside], "C3", label="response $F$")
+    a.plot(t, trace["force"][inside], "C3", label=f"response $F$, cycle {FIGURE_CYCLE + 1}")
+    _next_cycle(a, trace, "C3", f"cycle {FIGURE_CYCLE + 2}")
     for label, other, style in extra or []:
         a.plot(t, other["force"][inside], style, lw=1, label=label)
     a.set(xlabel="time in gait cycle (s)", ylabel="force (N)", title=f"{title}: force")
@@ -98,8 +106,10 @@ def figure_dob(k1, k2, path: Path) -> None:
     inside, t = _cycle(k1)
     a, b, c = axes
     a.plot(t, k1["force_ref"][inside], "k--", lw=1, label="command $F_d$")
-    a.plot(t, k1["force"][inside], "C3", label="response, k1")
-    a.plot(t, k2["force"][inside], "C0", label="response, k2")
+    a.plot(t, k1["force"][inside], "C3", label=f"response, k1, cycle {FIGURE_CYCLE + 1}")
+    a.plot(t, k2["force"][inside], "C0", label=f"response, k2, cycle {FIGURE_CYCLE + 1}")
+    _next_cycle(a, k1, "C3", f"k1, cycle {FIGURE_CYCLE + 2}")
+    _next_cycle(a, k2, "C0", f"k2, cycle {FIGURE_CYCLE + 2}")
     a.set(xlabel="time in gait cycle (s)", ylabel="force (N)", title="Fig. 17: DOB + FFPD")
     a.legend(fontsize=7)
     for ax, tr, name in ((b, k1, "Fig. 18: speed, k1"), (c, k2, "Fig. 19: speed, k2")):

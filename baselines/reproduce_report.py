@@ -208,7 +208,7 @@ def report(
         because = (
             "The run does not repeat from one gait cycle to the next: the mean of cycles 2 and 3 "
             "shows the paper's effect, a cycle alone does not (the figures draw cycle "
-            f"{FIGURE_CYCLE + 1})."
+            f"{FIGURE_CYCLE + 1}, and cycle {FIGURE_CYCLE + 2}'s force dotted)."
             if experiment in in_the_mean
             else why[experiment]
         )
