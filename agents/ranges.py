@@ -2,7 +2,9 @@
 with a :class:`~agents.config.ConfigError` naming the key and the range before anything is
 built, where stable-baselines3 would stop on an ``AssertionError`` deep in its constructor
 (``batch_size`` 0, ``n_steps`` −3) or train into NaN (``gamma`` 2). The schedules
-(``learning_rate``, ``clip_range``) are checked by :mod:`agents.schedules`."""
+(``learning_rate``, ``clip_range``) are checked by :mod:`agents.schedules`. Also the one
+hyperparameter that names a class, ``policy_kwargs.activation_fn`` (a ``torch.nn`` activation by
+its name, ``ReLU`` or ``nn.ReLU`` as rl-baselines3-zoo writes it: :func:`activation_class`)."""
 
 from __future__ import annotations
 
@@ -105,9 +107,49 @@ ALGORITHM_RANGES: dict[str, dict[str, Range]] = {
 
 def check_ranges(algo: str, hyperparams: Mapping[str, Any]) -> None:
     """:class:`ConfigError` for the first numeric hyperparameter of ``hyperparams`` (a run of
-    ``algo``) outside its range, naming the key, the range and the value."""
+    ``algo``) outside its range, naming the key, the range and the value, and for an
+    ``activation_fn`` that is not a ``torch.nn`` activation (:func:`activation_class`)."""
     ranges = {**RANGES, **ALGORITHM_RANGES.get(algo, {})}
     for name, value in hyperparams.items():
         allowed = ranges.get(name)
         if allowed is not None and not allowed.allows(value):
             raise ConfigError(f"hyperparams.{name} must be {allowed.text()}, got {value!r}")
+    policy_kwargs = hyperparams.get("policy_kwargs")
+    if isinstance(policy_kwargs, Mapping) and "activation_fn" in policy_kwargs:
+        activation_class(policy_kwargs["activation_fn"])
+
+
+#: The prefixes an activation's name may carry (rl-baselines3-zoo writes ``nn.ReLU``).
+ACTIVATION_PREFIXES = ("torch.nn.", "nn.")
+#: The ``torch.nn`` activations a policy's layers may use (element-wise, built without
+#: arguments); ``agents.export`` runs ReLU, Tanh and Identity in Rust and refuses the others.
+ACTIVATIONS = (
+    "ReLU", "Tanh", "Identity", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Softplus",
+    "Mish", "SELU", "CELU", "Hardtanh", "ReLU6", "Hardswish", "Hardsigmoid", "Softsign",
+    "Tanhshrink", "LogSigmoid", "PReLU", "RReLU",
+)  # fmt: skip
+
+
+def activation_class(value: Any) -> Any:
+    """The ``torch.nn`` activation class ``value`` names (``"ReLU"``, ``"nn.ReLU"``,
+    ``"torch.nn.ReLU"``; one of :data:`ACTIVATIONS`, a class of them returned as it is);
+    :class:`ConfigError` naming the activations for anything else."""
+    import torch
+
+    classes = {name: getattr(torch.nn, name) for name in ACTIVATIONS}
+    if isinstance(value, type) and value in classes.values():
+        return value
+    name = value
+    if isinstance(name, str):
+        for prefix in ACTIVATION_PREFIXES:
+            name = name.removeprefix(prefix)
+    if not isinstance(name, str) or name not in classes:
+        from agents.config import did_you_mean
+
+        hint = did_you_mean(name, ACTIVATIONS) if isinstance(name, str) else ""
+        raise ConfigError(
+            f"hyperparams.policy_kwargs.activation_fn must name a torch.nn activation, got "
+            f"{value!r}{hint}; allowed: {', '.join(ACTIVATIONS)} (also as nn.ReLU or "
+            "torch.nn.ReLU)"
+        )
+    return classes[name]

@@ -197,6 +197,24 @@ def test_a_diverging_run_stops_with_a_message_and_its_checkpoints(tmp_path, caps
     assert f"lower learning_rate (now 10000){hint}" in err and str(out / "checkpoints") in err
 
 
+def test_an_activation_named_in_the_config_trains_and_exports(tmp_path):
+    import torch
+
+    from agents import export
+    from agents.models import load_model
+
+    out = tmp_path / "run"
+    args = ["--algo", "ppo", "--env", ENV, "--timesteps", "256", "--n-envs", "2"]
+    args += ["--set", "n_steps=64", "--set", "batch_size=64"]
+    args += ["--set", "policy_kwargs={activation_fn: nn.ReLU}", "--eval-freq", "256"]
+    train.main([*args, "--eval-episodes", "1", "--no-progress", "--out", str(out)])
+    predictor = load_model(out / "model.zip").predictor
+    model = getattr(predictor, "model", predictor)  # under VecNormalize, SB3's model inside
+    assert model.policy.activation_fn is torch.nn.ReLU
+    manifest = export.export(str(out / "model.zip"), tmp_path / "export")
+    assert [layer["activation"] for layer in manifest["layers"]] == ["relu", "relu", "identity"]
+
+
 def test_training_with_a_fixed_seed_gives_the_same_model(tmp_path):
     import torch
     from stable_baselines3 import PPO

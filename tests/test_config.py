@@ -152,3 +152,18 @@ def test_a_hyperparameter_out_of_its_range_is_refused_before_training(algo, name
 )
 def test_hyperparameters_at_the_ends_of_their_ranges_are_taken(algo, hyperparams):
     assert TrainConfig(algo, ENV, hyperparams=hyperparams).hyperparams == hyperparams
+
+
+def test_an_activation_is_named_as_rl_baselines3_zoo_names_it():
+    import torch
+
+    from agents.ranges import activation_class
+
+    for name in ("ReLU", "nn.ReLU", "torch.nn.ReLU", torch.nn.ReLU):
+        assert activation_class(name) is torch.nn.ReLU
+    assert activation_class("nn.ELU") is torch.nn.ELU
+    config = TrainConfig("ppo", ENV, hyperparams={"policy_kwargs": {"activation_fn": "nn.Tanh"}})
+    assert config.hyperparams["policy_kwargs"]["activation_fn"] == "nn.Tanh"  # as written
+    for bad in ("Relu", "nn.Linear", "MultiheadAttention", 3):
+        with pytest.raises(ConfigError, match="activation_fn must name a torch.nn activation"):
+            TrainConfig("ppo", ENV, hyperparams={"policy_kwargs": {"activation_fn": bad}})

@@ -756,6 +756,15 @@ CASES = [
         r"hyperparams\.gamma must be a number in \(0, 1\], got 2",
     ),
     Case(
+        "cli-train-activation",
+        "command line",
+        "exo-train --set 'policy_kwargs={activation_fn: Relu}' --timesteps 256",
+        _cli(_train, ["--set", "policy_kwargs={activation_fn: Relu}", "--timesteps", "256"]),
+        SystemExit,
+        r"hyperparams\.policy_kwargs\.activation_fn must name a torch\.nn activation, got "
+        r"'Relu'; allowed: ReLU, Tanh, Identity, ",
+    ),
+    Case(
         "cli-train-env-key",
         "command line",
         "exo-train --set env_kwargs.residual_scal=0.5 --timesteps 256",
