@@ -2,9 +2,9 @@
 with a :class:`~agents.config.ConfigError` naming the key and the range before anything is
 built, where stable-baselines3 would stop on an ``AssertionError`` deep in its constructor
 (``batch_size`` 0, ``n_steps`` −3) or train into NaN (``gamma`` 2). The schedules
-(``learning_rate``, ``clip_range``) are checked by :mod:`agents.schedules`. Also the one
-hyperparameter that names a class, ``policy_kwargs.activation_fn`` (a ``torch.nn`` activation by
-its name, ``ReLU`` or ``nn.ReLU`` as rl-baselines3-zoo writes it: :func:`activation_class`)."""
+(``learning_rate``, ``clip_range``) are checked by :mod:`agents.schedules`. Also the
+``policy_kwargs`` entries that take a class: ``activation_fn`` and ``optimizer_class`` by name
+(``ReLU`` or ``nn.ReLU``, ``RMSprop``, as rl-baselines3-zoo writes them: :func:`policy_class`)."""
 
 from __future__ import annotations
 
@@ -107,49 +107,75 @@ ALGORITHM_RANGES: dict[str, dict[str, Range]] = {
 
 def check_ranges(algo: str, hyperparams: Mapping[str, Any]) -> None:
     """:class:`ConfigError` for the first numeric hyperparameter of ``hyperparams`` (a run of
-    ``algo``) outside its range, naming the key, the range and the value, and for an
-    ``activation_fn`` that is not a ``torch.nn`` activation (:func:`activation_class`)."""
+    ``algo``) outside its range, naming the key, the range and the value, and for a
+    ``policy_kwargs`` class that cannot be named (:func:`policy_classes`)."""
     ranges = {**RANGES, **ALGORITHM_RANGES.get(algo, {})}
     for name, value in hyperparams.items():
         allowed = ranges.get(name)
         if allowed is not None and not allowed.allows(value):
             raise ConfigError(f"hyperparams.{name} must be {allowed.text()}, got {value!r}")
     policy_kwargs = hyperparams.get("policy_kwargs")
-    if isinstance(policy_kwargs, Mapping) and "activation_fn" in policy_kwargs:
-        activation_class(policy_kwargs["activation_fn"])
+    if isinstance(policy_kwargs, Mapping):
+        policy_classes(policy_kwargs)
 
 
-#: The prefixes an activation's name may carry (rl-baselines3-zoo writes ``nn.ReLU``).
-ACTIVATION_PREFIXES = ("torch.nn.", "nn.")
-#: The ``torch.nn`` activations a policy's layers may use (element-wise, built without
-#: arguments); ``agents.export`` runs ReLU, Tanh and Identity in Rust and refuses the others.
-ACTIVATIONS = (
-    "ReLU", "Tanh", "Identity", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Softplus",
-    "Mish", "SELU", "CELU", "Hardtanh", "ReLU6", "Hardswish", "Hardsigmoid", "Softsign",
-    "Tanhshrink", "LogSigmoid", "PReLU", "RReLU",
-)  # fmt: skip
+#: The ``policy_kwargs`` entries that take a class, by key: the module the class comes from,
+#: the prefixes its name may carry (rl-baselines3-zoo writes ``nn.ReLU``) and the classes allowed.
+#: ``agents.export`` runs ReLU, Tanh and Identity activations in Rust and refuses the others.
+POLICY_CLASSES: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "activation_fn": (
+        "torch.nn",
+        ("torch.nn.", "nn."),
+        (
+            "ReLU", "Tanh", "Identity", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Softplus",
+            "Mish", "SELU", "CELU", "Hardtanh", "ReLU6", "Hardswish", "Hardsigmoid", "Softsign",
+            "Tanhshrink", "LogSigmoid", "PReLU", "RReLU",
+        ),
+    ),
+    "optimizer_class": (
+        "torch.optim",
+        ("torch.optim.", "optim.", "th.optim."),
+        ("Adam", "AdamW", "SGD", "RMSprop", "Adagrad", "Adamax", "NAdam", "RAdam"),
+    ),
+}  # fmt: skip
+#: The ``policy_kwargs`` entries that take a class no config can name.
+PYTHON_ONLY = ("features_extractor_class",)
 
 
-def activation_class(value: Any) -> Any:
-    """The ``torch.nn`` activation class ``value`` names (``"ReLU"``, ``"nn.ReLU"``,
-    ``"torch.nn.ReLU"``; one of :data:`ACTIVATIONS`, a class of them returned as it is);
-    :class:`ConfigError` naming the activations for anything else."""
-    import torch
+def policy_class(key: str, value: Any) -> Any:
+    """The class the ``policy_kwargs`` entry ``key`` (of :data:`POLICY_CLASSES`) names with
+    ``value`` (``"ReLU"``, ``"nn.ReLU"``, ``"torch.nn.ReLU"``; an allowed class is returned as
+    it is); :class:`ConfigError` naming the allowed classes for anything else."""
+    import importlib
 
-    classes = {name: getattr(torch.nn, name) for name in ACTIVATIONS}
+    from agents.config import did_you_mean
+
+    module_name, prefixes, names = POLICY_CLASSES[key]
+    module = importlib.import_module(module_name)
+    classes = {name: getattr(module, name) for name in names}
     if isinstance(value, type) and value in classes.values():
         return value
     name = value
     if isinstance(name, str):
-        for prefix in ACTIVATION_PREFIXES:
+        for prefix in prefixes:
             name = name.removeprefix(prefix)
     if not isinstance(name, str) or name not in classes:
-        from agents.config import did_you_mean
-
-        hint = did_you_mean(name, ACTIVATIONS) if isinstance(name, str) else ""
+        hint = did_you_mean(name, names) if isinstance(name, str) else ""
         raise ConfigError(
-            f"hyperparams.policy_kwargs.activation_fn must name a torch.nn activation, got "
-            f"{value!r}{hint}; allowed: {', '.join(ACTIVATIONS)} (also as nn.ReLU or "
-            "torch.nn.ReLU)"
+            f"hyperparams.policy_kwargs.{key} must name a {module_name} class, got "
+            f"{value!r}{hint}; allowed: {', '.join(names)} (also as {prefixes[-1]}{names[0]} or "
+            f"{prefixes[0]}{names[0]})"
         )
     return classes[name]
+
+
+def policy_classes(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` with each entry of :data:`POLICY_CLASSES` turned into its class;
+    :class:`ConfigError` for a bad name or for an entry of :data:`PYTHON_ONLY`."""
+    for key in PYTHON_ONLY:
+        if key in policy_kwargs and not isinstance(policy_kwargs[key], type):
+            raise ConfigError(
+                f"hyperparams.policy_kwargs.{key} takes a Python class, which a config cannot "
+                f"name (got {policy_kwargs[key]!r}); leave it out for SB3's default"
+            )
+    return {k: policy_class(k, v) if k in POLICY_CLASSES else v for k, v in policy_kwargs.items()}

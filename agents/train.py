@@ -13,8 +13,9 @@ the keywords of the algorithm's stable-baselines3 class and the project's own (`
 ``critic_warmup`` for SAC and TD3, ``action_noise_std`` for TD3), an ``env_kwargs`` entry
 against the environment's keywords (``exo_env.env_specs()``), a ``policy_kwargs`` entry against
 the policy's, a numeric hyperparameter against its range (:mod:`agents.ranges`: ``gamma`` in
-(0, 1], PPO's ``batch_size`` at least 2, ...), ``policy_kwargs.activation_fn`` as a ``torch.nn``
-activation's name (``ReLU`` or ``nn.ReLU``, as rl-baselines3-zoo writes it); a misspelt key, a missing file, a value out of
+(0, 1], PPO's ``batch_size`` at least 2, ...), ``policy_kwargs.activation_fn`` and
+``optimizer_class`` by name (``nn.ReLU``, ``RMSprop``, as rl-baselines3-zoo writes them); a
+misspelt key, a missing file, a value out of
 range, or values the environments refuse are usage
 errors (exit status 2) that name the key or file and suggest the closest valid name, and no
 run folder is left behind. The command line resolves them into a
@@ -79,7 +80,7 @@ from agents.models import (
     NORMALIZER_FILE,
     algorithm_class,
 )
-from agents.ranges import activation_class
+from agents.ranges import policy_classes
 from agents.schedules import schedule, scheduled
 from exo_env.seeds import TRAIN_SEED_STRIDE, VALIDATION_SEED
 
@@ -172,10 +173,8 @@ def build_model(algo: str, config: dict[str, Any], env, seed: int, tensorboard: 
     kwargs = copy.deepcopy({k: v for k, v in config.items() if k not in PROJECT_KEYS})
     for name in scheduled(algo, kwargs):
         kwargs[name] = schedule(name, kwargs[name])
-    if "activation_fn" in kwargs.get("policy_kwargs", {}):
-        kwargs["policy_kwargs"]["activation_fn"] = activation_class(
-            kwargs["policy_kwargs"]["activation_fn"]
-        )
+    if "policy_kwargs" in kwargs:
+        kwargs["policy_kwargs"] = policy_classes(kwargs["policy_kwargs"])
     if algo == "td3" and config.get("action_noise_std"):
         n = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(

@@ -154,16 +154,26 @@ def test_hyperparameters_at_the_ends_of_their_ranges_are_taken(algo, hyperparams
     assert TrainConfig(algo, ENV, hyperparams=hyperparams).hyperparams == hyperparams
 
 
-def test_an_activation_is_named_as_rl_baselines3_zoo_names_it():
+def test_a_policy_class_is_named_as_rl_baselines3_zoo_names_it():
     import torch
 
-    from agents.ranges import activation_class
+    from agents.ranges import policy_class, policy_classes
 
     for name in ("ReLU", "nn.ReLU", "torch.nn.ReLU", torch.nn.ReLU):
-        assert activation_class(name) is torch.nn.ReLU
-    assert activation_class("nn.ELU") is torch.nn.ELU
+        assert policy_class("activation_fn", name) is torch.nn.ReLU
+    assert policy_class("optimizer_class", "RMSprop") is torch.optim.RMSprop
+    assert policy_class("optimizer_class", "th.optim.AdamW") is torch.optim.AdamW
+    kwargs = {"activation_fn": "nn.ELU", "net_arch": [8]}
+    assert policy_classes(kwargs) == {"activation_fn": torch.nn.ELU, "net_arch": [8]}
     config = TrainConfig("ppo", ENV, hyperparams={"policy_kwargs": {"activation_fn": "nn.Tanh"}})
     assert config.hyperparams["policy_kwargs"]["activation_fn"] == "nn.Tanh"  # as written
-    for bad in ("Relu", "nn.Linear", "MultiheadAttention", 3):
-        with pytest.raises(ConfigError, match="activation_fn must name a torch.nn activation"):
-            TrainConfig("ppo", ENV, hyperparams={"policy_kwargs": {"activation_fn": bad}})
+    bad = [
+        ("activation_fn", "Relu", "activation_fn must name a torch.nn class"),
+        ("activation_fn", "nn.Linear", "activation_fn must name a torch.nn class"),
+        ("activation_fn", 3, "activation_fn must name a torch.nn class"),
+        ("optimizer_class", "LBFGS", "optimizer_class must name a torch.optim class"),
+        ("features_extractor_class", "Flatten", "takes a Python class, which a config cannot"),
+    ]
+    for key, value, match in bad:
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig("ppo", ENV, hyperparams={"policy_kwargs": {key: value}})

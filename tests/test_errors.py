@@ -761,7 +761,7 @@ CASES = [
         "exo-train --set 'policy_kwargs={activation_fn: Relu}' --timesteps 256",
         _cli(_train, ["--set", "policy_kwargs={activation_fn: Relu}", "--timesteps", "256"]),
         SystemExit,
-        r"hyperparams\.policy_kwargs\.activation_fn must name a torch\.nn activation, got "
+        r"hyperparams\.policy_kwargs\.activation_fn must name a torch\.nn class, got "
         r"'Relu'; allowed: ReLU, Tanh, Identity, ",
     ),
     Case(
