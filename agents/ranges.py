@@ -25,7 +25,8 @@ class Range:
     integer: bool = False
     open_low: bool = False
     open_high: bool = False
-    #: Other values allowed beside the interval (SAC's ``"auto"`` entropy, TD3's ``None``).
+    #: Other values allowed beside the interval (SAC's ``"auto"`` entropy, PPO's ``None``
+    #: target_kl); one ending in ``_`` takes a positive number after it (``"auto_0.1"``).
     also: tuple[Any, ...] = ()
 
     def allows(self, value: Any) -> bool:
@@ -34,7 +35,8 @@ class Range:
         if isinstance(value, str) and any(
             isinstance(o, str) and o.endswith("_") and value.startswith(o) for o in self.also
         ):
-            return _number(value.partition("_")[2]) is not None
+            start = _number(value.partition("_")[2])
+            return start is not None and start > 0
         number = _number(value) if not isinstance(value, str) else None
         if number is None or (self.integer and not isinstance(value, int)):
             return False
@@ -52,7 +54,7 @@ class Range:
                 f"{')' if self.open_high else ']'}"
             )
         others = [
-            "null" if o is None else f"'{o}<number>'" if str(o).endswith("_") else f"{o!r}"
+            "null" if o is None else f"'{o}<positive number>'" if str(o).endswith("_") else f"{o!r}"
             for o in self.also
         ]
         return f"{kind} {interval}" + "".join(f" or {o}" for o in others)
