@@ -238,7 +238,8 @@ def write_rig_report(
         f"({overrides}; every other parameter drawn from the training ranges) seeded from the",
         "validation block (`VALIDATION_SEED + i`; the benchmark's held-out set is the test",
         "block): what an engineer who has identified the rig would deploy on it. Frozen as the",
-        f"`<preset>_{rig}` presets in `rust/exo_core/src/control/preset.rs`; their held-out",
+        f"`<preset>_{rig}` presets in `rust/exo_core/src/control/preset/tunings.rs`; their "
+        "held-out",
         f"figures are in docs/{rig}_rig/benchmark/report.md (`exo-bench --rig {rig}`).",
         "",
         "| preset | tuned settings | mean RMSE on the validation episodes (N) |",
@@ -276,7 +277,7 @@ def write_robust_report(results: dict[str, tuple[dict[str, float], float]], path
         f"{ROBUST_EPISODES} randomised knee episodes (every parameter drawn from the training",
         "ranges) seeded from the validation block (`VALIDATION_SEED + i`; the benchmark's",
         "held-out set is the test block). Frozen as the `<preset>_robust` presets in",
-        "`rust/exo_core/src/control/preset.rs`; their held-out figures are in",
+        "`rust/exo_core/src/control/preset/tunings.rs`; their held-out figures are in",
         "docs/benchmark.md.",
         "",
         "| preset | robust settings | mean RMSE on the validation episodes (N) |",

@@ -135,61 +135,6 @@ const FFPD_PAPER: &[(&str, f64)] = &[
 const PD_PAPER: &[(&str, f64)] = &[("feedforward", 0.0)];
 /// The paper presets' DOB: overrides of the tuned DOB (restarted after slack, Q by Eq. 15).
 const DOB_PAPER: &[(&str, f64)] = &[("tau_q", PAPER_TAU_Q), ("slack_restart", 1.0)];
-/// `p_robust`: overrides of `p` from `python -m baselines.tune --robust`.
-const P_ROBUST: &[(&str, f64)] = &[("kp", 0.356)];
-
-/// `pd_robust`: overrides of `pd` from `python -m baselines.tune --robust`.
-const PD_ROBUST: &[(&str, f64)] = &[("kp", 0.294), ("kd", 0.00224), ("tau_d", 0.001)];
-
-/// `pid_pid_robust`: overrides of `pid_pid` from `python -m baselines.tune --robust`.
-const PID_PID_ROBUST: &[(&str, f64)] = &[
-    ("kp", 0.2),
-    ("ki", 0.0862),
-    ("kd", 0.000729),
-    ("inner_kp", 0.5),
-    ("inner_ki", 17.3),
-];
-
-/// `ffpd_robust`: overrides of `ffpd` from `python -m baselines.tune --robust`.
-const FFPD_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 55.1),
-    ("pole_imag", 139.0),
-    ("tau_d", 0.008),
-    ("pole2", 71.5),
-    ("pole3", 71.5),
-];
-
-/// `dob_ffpd_robust`: overrides of `dob_ffpd` from `python -m baselines.tune --robust`.
-const DOB_FFPD_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 20.5),
-    ("pole_imag", 139.0),
-    ("tau_d", 0.008),
-    ("tau_q", 0.003),
-    ("q_order", 2.0),
-    ("pole2", 88.8),
-    ("pole3", 88.8),
-];
-
-/// `ffpd_adaptive_robust`: overrides of `ffpd_adaptive` from `python -m baselines.tune --robust`.
-const FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 70.6),
-    ("pole_imag", 139.0),
-    ("tau_d", 0.008),
-    ("pole2", 63.75),
-    ("pole3", 63.75),
-];
-
-/// `dob_ffpd_adaptive_robust`: overrides of `dob_ffpd_adaptive` from `python -m baselines.tune --robust`.
-const DOB_FFPD_ADAPTIVE_ROBUST: &[(&str, f64)] = &[
-    ("pole1", 2.21),
-    ("pole_imag", 139.0),
-    ("tau_d", 0.004),
-    ("tau_q", 0.003),
-    ("q_order", 2.0),
-    ("pole2", 97.945),
-    ("pole3", 97.945),
-];
-
 /// The stiffness estimator of the adaptive presets (`control::estimator`).
 const ESTIMATOR: &[(&str, f64)] = &[
     ("estimator_forgetting", 0.995),
@@ -227,98 +172,64 @@ fn with_overrides(
         let slot = values
             .iter_mut()
             .find(|(k, _)| k == key)
-            .expect("robust keys are the preset's");
+            .expect("an override's key is one of the tables'");
         slot.1 = *value;
     }
     values
 }
 
-/// The `<preset>_stiction` presets: overrides of each preset from
-/// `python -m baselines.tune --robust --rig stiction` (started from its `_robust` tuning, on
-/// validation episodes with the `stiction` rig's parameters; docs/stiction_rig/baselines.md).
-const P_STICTION: &[(&str, f64)] = &[("kp", 0.0431)];
-const PD_STICTION: &[(&str, f64)] = &[("kp", 0.0294), ("kd", 0.0089), ("tau_d", 0.001)];
-const PID_PID_STICTION: &[(&str, f64)] = &[
-    ("kp", 0.0356),
-    ("ki", 0.0),
-    ("kd", 0.00532),
-    ("inner_kp", 0.792),
-    ("inner_ki", 0.0),
-];
-const FFPD_STICTION: &[(&str, f64)] = &[
-    ("pole1", 2.21),
-    ("pole_imag", 250.0),
-    ("tau_d", 0.004),
-    ("pole2", 97.945),
-    ("pole3", 97.945),
-];
-const DOB_FFPD_STICTION: &[(&str, f64)] = &[
-    ("pole1", 0.5),
-    ("pole_imag", 139.0),
-    ("tau_d", 0.001),
-    ("tau_q", 0.004),
-    ("q_order", 2.0),
-    ("pole2", 98.8),
-    ("pole3", 98.8),
-];
-const FFPD_ADAPTIVE_STICTION: &[(&str, f64)] = &[
-    ("pole1", 4.64),
-    ("pole_imag", 250.0),
-    ("tau_d", 0.001),
-    ("pole2", 96.73),
-    ("pole3", 96.73),
-];
-const DOB_FFPD_ADAPTIVE_STICTION: &[(&str, f64)] = &[
-    ("pole1", 7.61),
-    ("pole_imag", 186.0),
-    ("tau_d", 0.001),
-    ("tau_q", 0.003),
-    ("q_order", 2.0),
-    ("pole2", 95.245),
-    ("pole3", 95.245),
-];
+/// The tables of a preset that others are tunings of (the later tables win) and the overrides
+/// each of its settings starts from (the adaptive DOB's restart after slack).
+type Layers = (&'static [Table], Table);
+type Table = &'static [(&'static str, f64)];
+
+mod tunings;
+use tunings::TUNINGS;
+
+fn layers(preset: &str) -> Option<Layers> {
+    Some(match preset {
+        "p" => (&[P], &[]),
+        "pd" => (&[PD], &[]),
+        "pid_pid" => (&[PID_PID], &[]),
+        "ffpd" => (&[FFPD], &[]),
+        "dob_ffpd" => (&[DOB_FFPD, DOB], &[]),
+        "ffpd_adaptive" => (&[FFPD, ESTIMATOR], &[]),
+        "dob_ffpd_adaptive" => (&[DOB_FFPD, DOB, ESTIMATOR], DOB_RESTART),
+        _ => return None,
+    })
+}
+
+/// The preset `preset` is a tuning of and its overrides, if it is one of [`TUNINGS`]
+/// (`control/preset/tunings.rs`).
+fn tuning(preset: &str) -> Option<(&'static str, Table)> {
+    TUNINGS.iter().find_map(|(suffix, family)| {
+        let base = preset.strip_suffix(suffix)?;
+        family.iter().find(|(b, _)| *b == base).copied()
+    })
+}
 
 /// Default settings of `preset` (name, value), or an error listing the presets.
 pub fn defaults(preset: &str) -> Result<Vec<(&'static str, f64)>> {
+    if let Some((tables, start)) = layers(preset) {
+        return Ok(with_overrides(tables, start));
+    }
+    if let Some((base, tuned)) = tuning(preset) {
+        let (tables, start) = layers(base).expect("a tuning's base preset has layers");
+        return Ok(with_overrides(tables, &[start, tuned].concat()));
+    }
     Ok(match preset {
-        "p" => P.to_vec(),
-        "pd" => PD.to_vec(),
-        "pid_pid" => PID_PID.to_vec(),
-        "ffpd" => FFPD.to_vec(),
-        "dob_ffpd" => DOB_FFPD.iter().chain(DOB).copied().collect(),
         "open_loop" => Vec::new(),
         "pd_paper" => with_overrides(&[FFPD_PAPER], PD_PAPER),
         "pid_pid_paper" => PID_PID_PAPER.to_vec(),
         "ffpd_paper" => FFPD_PAPER.to_vec(),
         "dob_ffpd_paper" => with_overrides(&[FFPD_PAPER, DOB], DOB_PAPER),
-        "ffpd_adaptive" => FFPD.iter().chain(ESTIMATOR).copied().collect(),
-        "p_robust" => with_overrides(&[P], P_ROBUST),
-        "pd_robust" => with_overrides(&[PD], PD_ROBUST),
-        "pid_pid_robust" => with_overrides(&[PID_PID], PID_PID_ROBUST),
-        "ffpd_robust" => with_overrides(&[FFPD], FFPD_ROBUST),
-        "dob_ffpd_robust" => with_overrides(&[DOB_FFPD, DOB], DOB_FFPD_ROBUST),
-        "ffpd_adaptive_robust" => with_overrides(&[FFPD, ESTIMATOR], FFPD_ADAPTIVE_ROBUST),
-        "dob_ffpd_adaptive_robust" => with_overrides(
-            &[DOB_FFPD, DOB, ESTIMATOR],
-            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
-        ),
-        "p_stiction" => with_overrides(&[P], P_STICTION),
-        "pd_stiction" => with_overrides(&[PD], PD_STICTION),
-        "pid_pid_stiction" => with_overrides(&[PID_PID], PID_PID_STICTION),
-        "ffpd_stiction" => with_overrides(&[FFPD], FFPD_STICTION),
-        "dob_ffpd_stiction" => with_overrides(&[DOB_FFPD, DOB], DOB_FFPD_STICTION),
-        "ffpd_adaptive_stiction" => with_overrides(&[FFPD, ESTIMATOR], FFPD_ADAPTIVE_STICTION),
-        "dob_ffpd_adaptive_stiction" => with_overrides(
-            &[DOB_FFPD, DOB, ESTIMATOR],
-            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_STICTION].concat(),
-        ),
         "ffpd_oracle" => FFPD.to_vec(),
-        "dob_ffpd_oracle_robust" => with_overrides(
-            &[DOB_FFPD, DOB],
-            &[DOB_RESTART, DOB_FFPD_ADAPTIVE_ROBUST].concat(),
-        ),
+        // The oracle of `dob_ffpd_adaptive_robust`: its settings, without the estimator.
+        "dob_ffpd_oracle_robust" => {
+            let (_, robust) = tuning("dob_ffpd_adaptive_robust").expect("a tuned preset");
+            with_overrides(&[DOB_FFPD, DOB], &[DOB_RESTART, robust].concat())
+        }
         "dob_ffpd_oracle" => with_overrides(&[DOB_FFPD, DOB], DOB_RESTART),
-        "dob_ffpd_adaptive" => with_overrides(&[DOB_FFPD, DOB, ESTIMATOR], DOB_RESTART),
         other => {
             return Err(Error::Unknown {
                 kind: "controller preset",
@@ -506,9 +417,9 @@ pub fn build(preset: &str, dt: f64, overrides: &[(String, f64)]) -> Result<Box<d
         tau_d: s.get(&format!("{prefix}tau_d")),
     };
     // A paper preset is built as the controller it is a setting of (PD as FFPD's feedback).
-    let preset = ["_robust", "_stiction"]
+    let preset = TUNINGS
         .iter()
-        .find_map(|suffix| preset.strip_suffix(suffix))
+        .find_map(|(suffix, _)| preset.strip_suffix(suffix))
         .unwrap_or(preset);
     let kind = match preset {
         "pd_paper" => "ffpd",
