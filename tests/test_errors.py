@@ -470,6 +470,15 @@ CASES = [
         r"period",
     ),
     Case(
+        "reference-negative",
+        "reference",
+        "reference={'name': 'multisine', 'offset': 10, 'amplitude': 60}",
+        lambda: BowdenForceEnv(reference={"name": "multisine", "offset": 10, "amplitude": 60}),
+        ValueError,
+        r"reference.offset: the lowest force, offset − amplitude, is -50 N; a force reference "
+        r"must stay at or above 0 N \(a cable only pulls",
+    ),
+    Case(
         "csv-unsorted",
         "reference",
         "CSV with times 0, 0.2, 0.1",

@@ -134,6 +134,7 @@ def test_csv_profile_is_loaded_and_smoothed(tmp_path):
         ("time,force\n0,5\n1,nan\n", "finite"),
         ("time,force\n0,5\n1,6\n1,7\n", "strictly increasing"),
         ("time,force\n0,5\n2,6\n1,7\n", "strictly increasing"),
+        ("time,force\n0,5\n1,-0.5\n", r"value\[1\]: the value is -0.5 N; .* only pulls"),
     ],
 )
 def test_malformed_csv_profiles_give_clear_errors(tmp_path, content, match):

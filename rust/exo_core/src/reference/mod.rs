@@ -55,6 +55,55 @@ impl Gait {
         shifted - self.period * (shifted / self.period).floor() - half
     }
 
+    /// Value and its first three derivatives at time `t` (s).
+    #[inline]
+    pub fn eval(&self, t: f64) -> Derivatives {
+        // Peaks are at most a twelfth of the period wide (checked by `Reference::gait`), so the
+        // other repetitions of a peak contribute less than e^{-18} of it.
+        let mut d = [self.base, 0.0, 0.0, 0.0];
+        for p in &self.peaks {
+            let offset = self.wrapped_offset(t, p.center);
+            // Beyond 8 widths a bump is below e^{-32} of its height: skip the exp.
+            if offset.abs() < 8.0 * p.width {
+                add(&mut d, gaussian(offset, 0.0, p.width, p.amplitude));
+            }
+        }
+        d
+    }
+
+    /// The lowest value over a cycle and where it is `(t, value)`: the base when no peak is
+    /// negative (positive peaks only raise the profile), else the least of a grid of a 32nd of
+    /// a width within six widths of each negative peak, refined by Newton steps on the slope.
+    pub fn lowest(&self) -> (f64, f64) {
+        let mut lowest = (0.0, self.base);
+        for p in self.peaks.iter().filter(|p| p.amplitude < 0.0) {
+            let h = p.width / 32.0;
+            let mut best = (p.center, self.value(p.center));
+            for k in -192..=192 {
+                let t = p.center + f64::from(k) * h;
+                let v = self.value(t);
+                if v < best.1 {
+                    best = (t.rem_euclid(self.period), v);
+                }
+            }
+            let mut t = best.0;
+            for _ in 0..8 {
+                let d = self.eval(t);
+                if d[2] <= 0.0 {
+                    break;
+                }
+                t -= (d[1] / d[2]).clamp(-h, h);
+            }
+            let refined = (t.rem_euclid(self.period), self.value(t));
+            for candidate in [best, refined] {
+                if candidate.1 < lowest.1 {
+                    lowest = candidate;
+                }
+            }
+        }
+        lowest
+    }
+
     /// Value at time `t` (s).
     #[inline]
     pub fn value(&self, t: f64) -> f64 {
@@ -147,6 +196,23 @@ fn add(acc: &mut Derivatives, d: Derivatives) {
     }
 }
 
+/// A force profile may not ask for less than 0 N: a cable only pulls, so a negative force can
+/// be neither made nor tracked. `what` says which value falls to `lowest`.
+pub(crate) fn check_pulls(name: &str, what: &str, lowest: f64) -> Result<()> {
+    if lowest < 0.0 {
+        let shown = format!("{lowest:.4}");
+        let shown = shown.trim_end_matches('0').trim_end_matches('.');
+        return Err(Error::invalid(
+            name,
+            format!(
+                "{what} is {shown} N; a force reference must stay at or above 0 N (a cable \
+                 only pulls; the `sweep` is the speed profile for `open_loop`)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 impl Reference {
     /// A periodic gait profile; each peak's width must be at most `period / 12`.
     pub fn gait(period: f64, base: f64, peaks: Vec<Peak>) -> Result<Self> {
@@ -178,11 +244,19 @@ impl Reference {
                 1e4,
             )?;
         }
-        Ok(Self::Gait(Gait {
+        let gait = Gait {
             period,
             base,
             peaks,
-        }))
+        };
+        check_pulls("reference.base", "the base", base)?;
+        let (t, lowest) = gait.lowest();
+        check_pulls(
+            "reference.peaks",
+            &format!("the profile's lowest value (at {t:.4} s into the cycle)"),
+            lowest,
+        )?;
+        Ok(Self::Gait(gait))
     }
 
     /// Knee flexion: a broad peak in 0–0.4 s and two fast peaks of rising frequency in 0.8–1.1 s.
@@ -275,6 +349,8 @@ impl Reference {
         check_range("reference.base", base, -1e4, 1e4)?;
         check_range("reference.height", height, -1e4, 1e4)?;
         check_range("reference.rise_time", rise_time, 1e-4, 1e3)?;
+        check_pulls("reference.base", "the base", base)?;
+        check_pulls("reference.height", "base + height", base + height)?;
         Ok(Self::Step(Step {
             time,
             base,
@@ -315,6 +391,13 @@ impl Reference {
         check_range("reference.f_high", f_high, f_low, 1e3)?;
         check_range("reference.amplitude", amplitude, 0.0, 1e4)?;
         check_range("reference.offset", offset, -1e4, 1e4)?;
+        // The components' amplitudes add up to `amplitude`, and their phases come as close as
+        // one likes to all meeting at a trough.
+        check_pulls(
+            "reference.offset",
+            "the lowest force, offset − amplitude,",
+            offset - amplitude,
+        )?;
         let (a, b) = (f_low.ln(), f_high.ln());
         let components = (0..n)
             .map(|_| {
@@ -345,6 +428,7 @@ impl Reference {
         for (i, (&t, &v)) in times.iter().zip(values).enumerate() {
             check_range(&format!("reference.table time[{i}]"), t, -1e6, 1e6)?;
             check_range(&format!("reference.table value[{i}]"), v, -1e6, 1e6)?;
+            check_pulls(&format!("reference.table value[{i}]"), "the value", v)?;
             if i > 0 && t <= times[i - 1] {
                 return Err(Error::invalid(
                     "reference.table",
@@ -427,19 +511,7 @@ impl Reference {
     pub fn eval(&self, t: f64) -> Derivatives {
         match self {
             Self::Constant(v) => [*v, 0.0, 0.0, 0.0],
-            Self::Gait(g) => {
-                // Peaks are at most a twelfth of the period wide (checked by `Reference::gait`),
-                // so the other repetitions of a peak contribute less than e^{-18} of it.
-                let mut d = [g.base, 0.0, 0.0, 0.0];
-                for p in &g.peaks {
-                    let offset = g.wrapped_offset(t, p.center);
-                    // Beyond 8 widths a bump is below e^{-32} of its height: skip the exp.
-                    if offset.abs() < 8.0 * p.width {
-                        add(&mut d, gaussian(offset, 0.0, p.width, p.amplitude));
-                    }
-                }
-                d
-            }
+            Self::Gait(g) => g.eval(t),
             Self::Sweep(s) => {
                 let tau = std::f64::consts::TAU;
                 let (phi, w, dw) = if t <= s.duration {

@@ -66,6 +66,7 @@ impl RandomGait {
         )?;
         pair("amplitude", self.amplitude, 0.0, 1e4)?;
         check_range("reference['base']", self.base, -1e4, 1e4)?;
+        super::check_pulls("reference['base']", "the base", self.base)?;
         Ok(())
     }
 }
