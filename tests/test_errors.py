@@ -568,6 +568,17 @@ CASES = [
         r"unknown rig `papr`; allowed: nominal, paper",
     ),
     Case(
+        "oracle-design",
+        "controller",
+        "rollout('dob_ffpd_oracle') on params={'loop_omega_n': 5000, 'loop_zeta': 5}",
+        lambda: BowdenForceEnv(params={"loop_omega_n": 5000.0, "loop_zeta": 5.0}).rollout(
+            "dob_ffpd_oracle", seed=0
+        ),
+        ValueError,
+        r"oracle: its design on this episode's true plant \(loop b = 50000.0 1/s, c = 25000000.0 "
+        r"1/s², stiffness 8791 N/m\) fails: kd = .* is out of range",
+    ),
+    Case(
         "gain-negative",
         "controller",
         "make_policy('pd', kp=-1)",
@@ -829,7 +840,9 @@ CASES = [
         "randomize={'damping': (0, 0.012)}",
         lambda: BowdenForceEnv(randomize={"damping": (0.0, 0.012)}),
         ValueError,
-        r"randomize\[damping\]\.high = 0\.012 is out of range",
+        r"randomize\[damping\]\.high: 0\.012 is out of range: it must stay below "
+        r"2·loop_zeta·loop_omega_n·inertia = 7\.9240e-3 N\*m\*s/rad at the randomisation's "
+        r"lowest loop_zeta",
     ),
     Case(
         "pretension-above-safety",

@@ -246,12 +246,21 @@ pub fn check_between(lo: &PlantParams, hi: &PlantParams, name: &str) -> Result<(
     // worst at the largest damping and the smallest ζ, ω_n and J_e.
     let damping_limit = 2.0 * lo.loop_zeta * lo.loop_omega_n * lo.inertia;
     if hi.damping >= damping_limit {
-        return Err(Error::OutOfRange {
-            name: name.into(),
-            value: hi.damping,
-            min: 0.0,
-            max: damping_limit,
-        });
+        let corner = if std::ptr::eq(lo, hi) {
+            ""
+        } else {
+            " at the randomisation's lowest loop_zeta, loop_omega_n and inertia"
+        };
+        return Err(Error::invalid(
+            name,
+            format!(
+                "{} is out of range: it must stay below 2·loop_zeta·loop_omega_n·inertia = \
+                 {damping_limit:.4e} N*m*s/rad{corner}, so that the velocity loop's proportional \
+                 gain stays positive; lower the damping or raise loop_zeta, loop_omega_n or \
+                 inertia",
+                hi.damping
+            ),
+        ));
     }
     Ok(())
 }

@@ -386,7 +386,18 @@ impl Controller for Oracle {
 
     fn set_plant(&mut self, params: &PlantParams) -> Result<()> {
         let model = NominalModel::true_plant(params);
-        self.inner = Self::design(&self.settings, &model, self.dt, self.with_dob)?;
+        // The user set the plant, not the gains: say which plant the design failed on.
+        self.inner = Self::design(&self.settings, &model, self.dt, self.with_dob).map_err(|e| {
+            Error::invalid(
+                "oracle",
+                format!(
+                    "its design on this episode's true plant (loop b = {:.1} 1/s, c = {:.1} \
+                     1/s², stiffness {:.0} N/m) fails: {e}; the rig is beyond what the design \
+                     rule covers",
+                    model.b, model.c, model.stiffness
+                ),
+            )
+        })?;
         Ok(())
     }
 }
