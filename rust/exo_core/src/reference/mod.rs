@@ -71,11 +71,12 @@ impl Gait {
         d
     }
 
-    /// The lowest value over a cycle and where it is `(t, value)`: the base when no peak is
-    /// negative (positive peaks only raise the profile), else the least of a grid of a 32nd of
-    /// a width within six widths of each negative peak, refined by Newton steps on the slope.
-    pub fn lowest(&self) -> (f64, f64) {
-        let mut lowest = (0.0, self.base);
+    /// The least value near the negative peaks and where it is `(t, value)`, `t` within the
+    /// cycle; `None` without negative peaks (positive peaks only raise the profile above its
+    /// base). Found on a grid of a 32nd of a width within six widths of each negative peak
+    /// (beyond, a peak is below e^{-18} of its height), refined by Newton steps on the slope.
+    pub fn lowest_dip(&self) -> Option<(f64, f64)> {
+        let mut lowest: Option<(f64, f64)> = None;
         for p in self.peaks.iter().filter(|p| p.amplitude < 0.0) {
             let h = p.width / 32.0;
             let mut best = (p.center, self.value(p.center));
@@ -96,8 +97,8 @@ impl Gait {
             }
             let refined = (t.rem_euclid(self.period), self.value(t));
             for candidate in [best, refined] {
-                if candidate.1 < lowest.1 {
-                    lowest = candidate;
+                if lowest.is_none_or(|l| candidate.1 < l.1) {
+                    lowest = Some(candidate);
                 }
             }
         }
@@ -250,12 +251,13 @@ impl Reference {
             peaks,
         };
         check_pulls("reference.base", "the base", base)?;
-        let (t, lowest) = gait.lowest();
-        check_pulls(
-            "reference.peaks",
-            &format!("the profile's lowest value (at {t:.4} s into the cycle)"),
-            lowest,
-        )?;
+        if let Some((t, lowest)) = gait.lowest_dip() {
+            check_pulls(
+                "reference.peaks",
+                &format!("the profile's lowest value (at {t:.4} s into the cycle)"),
+                lowest,
+            )?;
+        }
         Ok(Self::Gait(gait))
     }
 

@@ -213,7 +213,7 @@ fn the_lowest_value_of_a_gait_is_found_between_overlapping_dips() {
     let fine = (0..1_200_000)
         .map(|k| g.value(k as f64 * 1e-6))
         .fold(f64::INFINITY, f64::min);
-    let (t, lowest) = g.lowest();
+    let (t, lowest) = g.lowest_dip().unwrap();
     assert!((lowest - fine).abs() < 1e-9, "{lowest} against {fine}");
     assert!((0.50..0.56).contains(&t) && lowest < 12.0 - 8.0);
     // A dip across the wrap of the cycle, reported within the cycle.
@@ -226,13 +226,13 @@ fn the_lowest_value_of_a_gait_is_found_between_overlapping_dips() {
             amplitude: -4.0,
         }],
     };
-    let (t, lowest) = wrapped.lowest();
+    let (t, lowest) = wrapped.lowest_dip().unwrap();
     assert!((t - 0.99).abs() < 1e-9 && (lowest + 1.0).abs() < 1e-12);
-    // Positive peaks only raise the profile: the base is the lowest value.
+    // Positive peaks only raise the profile above its base: no dip to search.
     let Reference::Gait(knee) = Reference::knee() else {
         panic!("a gait")
     };
-    assert_eq!(knee.lowest().1, knee.base);
+    assert_eq!(knee.lowest_dip(), None);
 }
 
 #[test]
@@ -297,5 +297,40 @@ fn a_force_profile_below_zero_is_refused_naming_its_option() {
         let mut pairs = vec![("name", Value::Str(name.into()))];
         pairs.extend(options);
         ReferenceSpec::from_value("reference", &map(&pairs)).unwrap();
+    }
+}
+
+proptest::proptest! {
+    /// `Gait::lowest_dip` (or the base, below which positive peaks never go) is at most the
+    /// least value of a grid of a hundredth of the narrowest width over the whole cycle, and
+    /// the profile has that value at the time it names, within the cycle.
+    #[test]
+    fn the_lowest_value_of_any_gait_is_at_most_a_fine_grids(
+        base in 0.0f64..50.0,
+        peaks in proptest::collection::vec((0.0f64..1.0, 0.005f64..0.08, -40.0f64..40.0), 1..5),
+    ) {
+        let g = Gait {
+            period: 1.0,
+            base,
+            peaks: peaks
+                .iter()
+                .map(|&(center, width, amplitude)| Peak { center, width, amplitude })
+                .collect(),
+        };
+        let h = g.peaks.iter().map(|p| p.width).fold(f64::INFINITY, f64::min) / 100.0;
+        let n = (1.0 / h).ceil() as usize;
+        let grid = (0..n).map(|k| g.value(k as f64 * h)).fold(f64::INFINITY, f64::min);
+        let lowest = match g.lowest_dip() {
+            Some((t, v)) => {
+                proptest::prop_assert!((0.0..1.0).contains(&t));
+                proptest::prop_assert!((g.value(t) - v).abs() <= 1e-12 * (1.0 + v.abs()));
+                v.min(base)
+            }
+            None => {
+                proptest::prop_assert!(g.peaks.iter().all(|p| p.amplitude >= 0.0));
+                base
+            }
+        };
+        proptest::prop_assert!(lowest <= grid + 1e-9 * (1.0 + grid.abs()), "{lowest} > {grid}");
     }
 }
