@@ -174,8 +174,10 @@ crate::options_table! {
         /// training ranges, `exo_env.training_ranges()`), or a dict `name -> (low, high[,
         /// "uniform" | "log_uniform"])`.
         randomization as "randomize": Randomization = Randomization::none(), Bounds::NONE, "";
-        /// The reference profile: a name (`knee`, `hip`, `ankle`, `sweep`, `step`, `multisine`,
-        /// `constant`) or a dict with `name` and the profile's options.
+        /// The reference profile: a name (`exo_env.references.REFERENCE_NAMES`: `knee`, `hip`,
+        /// `ankle`, `random_gait`, `step`, `multisine`, `constant`, `sweep`, ...) or a dict with
+        /// `name` and the profile's options (docs/model.md section 7); a force profile may not
+        /// fall below 0 N.
         reference: ReferenceSpec = ReferenceSpec::Fixed(Reference::knee()), Bounds::NONE, "";
         /// Control period.
         control_dt: f64 = 1.0e-3, Bounds::range(1.0e-4, 0.05), "s";
