@@ -246,7 +246,7 @@ pub fn check_between(lo: &PlantParams, hi: &PlantParams, name: &str) -> Result<(
     // worst at the largest damping and the smallest ζ, ω_n and J_e.
     let damping_limit = 2.0 * lo.loop_zeta * lo.loop_omega_n * lo.inertia;
     if hi.damping >= damping_limit {
-        let corner = if std::ptr::eq(lo, hi) {
+        let corner = if lo == hi {
             ""
         } else {
             " at the randomisation's lowest loop_zeta, loop_omega_n and inertia"

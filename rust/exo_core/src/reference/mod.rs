@@ -79,7 +79,7 @@ impl Gait {
         let mut lowest: Option<(f64, f64)> = None;
         for p in self.peaks.iter().filter(|p| p.amplitude < 0.0) {
             let h = p.width / 32.0;
-            let mut best = (p.center, self.value(p.center));
+            let mut best = (0.0, f64::INFINITY);
             for k in -192..=192 {
                 let t = p.center + f64::from(k) * h;
                 let v = self.value(t);

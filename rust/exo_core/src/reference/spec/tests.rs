@@ -237,45 +237,12 @@ fn the_lowest_value_of_a_gait_is_found_between_overlapping_dips() {
 
 #[test]
 fn a_force_profile_below_zero_is_refused_naming_its_option() {
-    let refused = |name: &str, options: &[(&str, Value)]| {
+    let spec = |name: &str, options: &[(&str, Value)]| {
         let mut pairs = vec![("name", Value::Str(name.into()))];
         pairs.extend(options.iter().cloned());
-        match ReferenceSpec::from_value("reference", &map(&pairs)) {
-            Err(Error::Invalid { name, message }) => {
-                assert!(message.contains("a cable only pulls"), "{message}");
-                name
-            }
-            other => panic!("{other:?}"),
-        }
+        ReferenceSpec::from_value("reference", &map(&pairs))
     };
-    assert_eq!(
-        refused("constant", &[("value", Value::Float(-0.5))]),
-        "reference['value']"
-    );
-    assert_eq!(
-        refused("step", &[("height", Value::Float(-6.0))]),
-        "reference.height"
-    );
-    assert_eq!(
-        refused("step", &[("base", Value::Float(-1.0))]),
-        "reference.base"
-    );
-    assert_eq!(
-        refused("multisine", &[("offset", Value::Float(29.0))]),
-        "reference.offset"
-    );
-    assert_eq!(
-        refused("knee", &[("base", Value::Float(-1.0))]),
-        "reference.base"
-    );
-    assert_eq!(
-        refused("knee", &[("scale", Value::Float(-0.1))]),
-        "reference.peaks"
-    );
-    assert_eq!(
-        refused("random_gait", &[("base", Value::Float(-2.0))]),
-        "reference['base']"
-    );
+    let float = |key, v| [(key, Value::Float(v))];
     let table = [
         (
             "times",
@@ -286,17 +253,32 @@ fn a_force_profile_below_zero_is_refused_naming_its_option() {
             Value::List(vec![Value::Float(5.0), Value::Float(-1.0)]),
         ),
     ];
-    assert_eq!(refused("table", &table), "reference.table value[1]");
+    for (name, options, named) in [
+        ("constant", &float("value", -0.5)[..], "reference['value']"),
+        ("step", &float("height", -6.0), "reference.height"),
+        ("step", &float("base", -1.0), "reference.base"),
+        ("multisine", &float("offset", 29.0), "reference.offset"),
+        ("knee", &float("base", -1.0), "reference.base"),
+        ("knee", &float("scale", -0.1), "reference.peaks"),
+        ("random_gait", &float("base", -2.0), "reference['base']"),
+        ("table", &table, "reference.table value[1]"),
+    ] {
+        match spec(name, options) {
+            Err(Error::Invalid { name, message }) => {
+                assert!(message.contains("a cable only pulls"), "{message}");
+                assert_eq!(name, named);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
     // At the bound, and the sweep (a speed profile for the open loop), are accepted.
     for (name, options) in [
-        ("constant", vec![("value", Value::Float(0.0))]),
-        ("step", vec![("height", Value::Float(-5.0))]),
-        ("multisine", vec![("offset", Value::Float(30.0))]),
-        ("sweep", vec![("offset", Value::Float(-3.0))]),
+        ("constant", float("value", 0.0)),
+        ("step", float("height", -5.0)),
+        ("multisine", float("offset", 30.0)),
+        ("sweep", float("offset", -3.0)),
     ] {
-        let mut pairs = vec![("name", Value::Str(name.into()))];
-        pairs.extend(options);
-        ReferenceSpec::from_value("reference", &map(&pairs)).unwrap();
+        spec(name, &options).unwrap();
     }
 }
 
