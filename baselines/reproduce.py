@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from baselines.reproduce_figures import figure_dob, figure_friction, figure_knee, figure_sweep
-from exo_bench.metrics import rmse, window_lag
+from exo_bench.metrics import WINDOW_LAGS, rmse, window_lag
 from exo_env import (
     BowdenForceEnv,
     identify_velocity_loop,
@@ -51,6 +51,11 @@ LAG_WINDOW = (0.0, 0.4)
 PEAK_WINDOWS = {"broad": (0.0, 0.4), "fast1": (0.8, 0.95), "fast2": (0.95, 1.1)}
 OVERSHOOT_WINDOW = (1.05, 1.25)
 K1, K2 = 1.0e4, 3.0e4
+#: The paper's identification sweep (sections 3 and 4.4, Figs. 5 and 13): a 1–7 Hz linear chirp
+#: over 6 s, at the `sweep` profile's 45 r/min.
+SWEEP = {"name": "sweep", "f0": 1.0, "f1": 7.0, "duration": 6.0}
+#: The band of the sweep in which the paper reads the loop's lag (Hz).
+SWEEP_BAND = (3.0, 7.0)
 #: How the report names the rig it ran on.
 RIG_TEXT = "the nominal rig (default parameters)"
 
@@ -200,12 +205,34 @@ def knee_trace(
 
 def sweep_trace(nominal: bool) -> dict[str, np.ndarray]:
     """The 1–7 Hz, 45 r/min sweep as speed command at no load; ``nominal`` removes the loop's
-    transport delay so that the servo is exactly Eq. (27)."""
+    transport delay so that the servo is exactly Eq. (27). The run goes on past the sweep's end
+    (at 7 Hz) for the lag search's largest shift, so that the band's last samples have their
+    response; :func:`sweep_part` is the sweep alone."""
     params: dict[str, float] = {"slack": 0.05}
     if nominal:
         params["loop_delay"] = 0.0
-    env = BowdenForceEnv(reference="sweep", pretension=False, params=params)
+    env = BowdenForceEnv(
+        reference=SWEEP,
+        pretension=False,
+        episode_seconds=SWEEP["duration"] + WINDOW_LAGS[1],
+        params=params,
+    )
     return env.rollout("open_loop", seed=0)
+
+
+def sweep_part(trace: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The samples of a :func:`sweep_trace` within the sweep itself (time 0 to its duration)."""
+    t = trace["time"]
+    inside = t <= SWEEP["duration"] + 0.5 * float(t[1] - t[0])
+    return {k: v[inside] for k, v in trace.items() if np.ndim(v) == 1 and len(v) == len(t)}
+
+
+def sweep_band_window() -> tuple[float, float]:
+    """The times (s) at which the linear chirp :data:`SWEEP` passes the ends of
+    :data:`SWEEP_BAND`."""
+    f0, f1, duration = SWEEP["f0"], SWEEP["f1"], SWEEP["duration"]
+    lo, hi = ((f - f0) / (f1 - f0) * duration for f in SWEEP_BAND)
+    return lo, hi
 
 
 def run_all(rig: dict | None = None, sweep: bool = True, tuned_for: str = "nominal") -> Runs:
@@ -228,10 +255,13 @@ def run_all(rig: dict | None = None, sweep: bool = True, tuned_for: str = "nomin
         traces["sweep_nominal"] = sweep_trace(True)
         traces["sweep_actual"] = sweep_trace(False)
         for name in ("sweep_nominal", "sweep_actual"):
-            tr = traces[name]
-            result[name] = identify_velocity_loop(tr["time"], tr["command"], tr["speed_measured"])
-            t = tr["time"]
-            result[name]["lag_3_7hz"] = window_lag(t, tr["command"], tr["speed"], (3.0, 6.0))
+            tr, part = traces[name], sweep_part(traces[name])
+            result[name] = identify_velocity_loop(
+                part["time"], part["command"], part["speed_measured"]
+            )
+            result[name]["lag_3_7hz"] = window_lag(
+                tr["time"], tr["command"], tr["speed"], sweep_band_window()
+            )
     return Runs(traces, metrics, result)
 
 
@@ -485,7 +515,9 @@ def main(argv: list[str] | None = None) -> None:
     tr = runs.traces
     figure_friction(tr["friction"], fig_dir / "fig08_09_friction.png")
     figure_knee(tr["pid_pid"], "Fig. 10–12 PID/PID", fig_dir / "fig10_12_pid_pid.png")
-    figure_sweep(tr["sweep_nominal"], tr["sweep_actual"], fig_dir / "fig13_sweep.png")
+    figure_sweep(
+        tr["sweep_nominal"], tr["sweep_actual"], sweep_band_window(), fig_dir / "fig13_sweep.png"
+    )
     for set_name, suffix in (("paper", ""), ("tuned", "_tuned")):
         run = {k: tr[run_name(k, set_name)] for k in KNEE_RUNS}
         figure_knee(

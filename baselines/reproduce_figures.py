@@ -85,11 +85,12 @@ def figure_knee(trace, title: str, path: Path, extra=None) -> None:
     plt.close(fig)
 
 
-def figure_sweep(nominal, actual, path: Path) -> None:
+def figure_sweep(nominal, actual, band: tuple[float, float], path: Path) -> None:
+    """Fig. 13: both loops' speed over the times ``band`` (s) of the sweep."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 3.4))
     t = nominal["time"]
-    window = (t >= 3.0) & (t <= 6.0)
+    window = (t >= band[0]) & (t <= band[1])
     ax.plot(t[window], nominal["command"][window], "k--", lw=0.8, label="command")
     ax.plot(t[window], nominal["speed"][window], "C2", label="nominal model (NM, Eq. 27)")
     ax.plot(t[window], actual["speed"][window], "C3", label="actual, no load (WAM)")

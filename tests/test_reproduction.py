@@ -116,6 +116,28 @@ def test_window_lag_of_a_delayed_sine():
     assert window_lag(t, command, response, (0.2, 0.6)) == pytest.approx(0.03, abs=1e-9)
 
 
+def test_the_sweeps_lag_in_its_band_is_eq_27s_phase_and_the_loop_delay():
+    # Eq. (27)'s own phase delay, arg G(jω)/ω, averaged over the 3–7 Hz band: about 8.6 ms. The
+    # whole-sample lag of the nominal loop is within a sample of it, and the actual loop lags it
+    # by the 5 ms transport delay (within a sample). A window that ran to the trace's end would
+    # admit no shift past one sample.
+    f = np.linspace(*reproduce.SWEEP_BAND, 401)
+    w = 2 * np.pi * f
+    phase = np.angle(23520.0 / (23520.0 - w * w + 1j * 198.1 * w))
+    eq27 = float(np.mean(-phase / w))
+    assert 0.008 < eq27 < 0.009
+    band = reproduce.sweep_band_window()
+    assert band == pytest.approx((2.0, 6.0))
+    lags = {}
+    for nominal in (True, False):
+        tr = reproduce.sweep_trace(nominal)
+        assert tr["time"][-1] >= band[1] + 0.3 - 1e-9, "the run goes on for the largest shift"
+        lags[nominal] = window_lag(tr["time"], tr["command"], tr["speed"], band)
+        assert len(reproduce.sweep_part(tr)["time"]) == 6001  # 0 to 6 s, for the fit
+    assert abs(lags[True] - eq27) <= 1e-3 + 1e-9
+    assert abs(lags[False] - lags[True] - 0.005) <= 1e-3 + 1e-9
+
+
 def test_friction_loss_at_the_peak():
     trace = {"tension_motor": np.array([1.0, 10.0, 4.0]), "force": np.array([1.0, 6.0, 4.0])}
     assert reproduce.friction_loss(trace)["loss_at_peak"] == pytest.approx(0.4)
