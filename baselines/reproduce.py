@@ -102,6 +102,8 @@ def knee_metrics(
                     f"the run ends at {t[-1]:.3f} s, before the metrics' window {a:.2f}–{b:.2f} s "
                     "(the environment terminated it)"
                 )
+    # A run that reaches each cycle's overshoot window (from 1.05 s) has every sample the lag
+    # search needs (to 0.4 + 0.3 s).
     lag = np.mean([window_lag(t, ref, f, w) for w in _cycle_windows(LAG_WINDOW, cycles)])
     out = {"lag": float(lag)}
     for name, window in PEAK_WINDOWS.items():

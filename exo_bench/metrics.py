@@ -127,20 +127,27 @@ def window_lag(
 
     The whole-sample shift τ in ``lags`` that maximises Σ (F_ref(t) − mean)·(F(t + τ) − mean)
     over the samples with ``window[0] <= time < window[1]``: the window stays on the
-    reference, the response is shifted (shifts that leave the episode are skipped), and the
-    score is the unnormalised covariance. Where :func:`phase_lag` (normalised, whole overlap,
-    refined between samples) answers "how late is this episode's force", this one measures a
-    chosen part of a gait cycle, as the paper does (docs/reproduction.md); each committed figure
-    keeps the definition it was made with.
+    reference, the response is shifted, and the score is the unnormalised covariance. Every
+    shift needs its samples: a window too close to either end of the signals for the whole
+    range of shifts raises ``ValueError`` (a search cut short would return the largest shift
+    left as the lag). Where :func:`phase_lag` (normalised, whole overlap, refined between
+    samples) answers "how late is this episode's force", this one measures a chosen part of a
+    gait cycle, as the paper does (docs/reproduction.md); each committed figure keeps the
+    definition it was made with.
     """
     dt = float(time[1] - time[0])
     inside = np.flatnonzero((time >= window[0]) & (time < window[1]))
+    first, last = int(lags[0] / dt), int(lags[1] / dt)
+    if len(inside) == 0 or inside[0] + first < 0 or inside[-1] + last >= len(force):
+        raise ValueError(
+            f"window_lag: the window {window[0]:g}–{window[1]:g} s with shifts of "
+            f"{lags[0]:g} to {lags[1]:g} s needs samples from {window[0] + lags[0]:g} to "
+            f"{window[1] + lags[1]:g} s; the signals cover {time[0]:g}–{time[-1]:g} s"
+        )
     c = ref[inside] - ref[inside].mean()
     best, best_lag = -np.inf, 0.0
-    for shift in range(int(lags[0] / dt), int(lags[1] / dt) + 1):
+    for shift in range(first, last + 1):
         idx = inside + shift
-        if idx[0] < 0 or idx[-1] >= len(force):
-            continue
         r = force[idx] - force[idx].mean()
         score = float(np.dot(c, r))
         if score > best:

@@ -114,6 +114,13 @@ def test_window_lag_of_a_delayed_sine():
     command = np.sin(2 * np.pi * 2.5 * t)
     response = np.sin(2 * np.pi * 2.5 * (t - 0.03))
     assert window_lag(t, command, response, (0.2, 0.6)) == pytest.approx(0.03, abs=1e-9)
+    # Every shift of −50 to 300 ms needs its samples: a window too near either end is refused,
+    # where a search cut short would return its largest shift left as the lag.
+    for edge in ((0.05, 0.45), (0.29, 0.69)):  # whole periods, at the first and last shifts
+        assert window_lag(t, command, response, edge) == pytest.approx(0.03, abs=1e-9)
+    for window, needs in (((0.4, 0.8), "0.35 to 1.1 s"), ((0.04, 0.4), "-0.01 to 0.7 s")):
+        with pytest.raises(ValueError, match=f"needs samples from {needs}; the signals cover"):
+            window_lag(t, command, response, window)
 
 
 def test_the_sweeps_lag_in_its_band_is_eq_27s_phase_and_the_loop_delay():
