@@ -420,8 +420,50 @@ def _plt():
     return plt
 
 
+#: Line style, marker and width of each kind of policy in the figures; the learned agents'
+#: lines are the boldest, and take the strongest colours first.
+KIND_STYLES = {
+    "residual RL": ("--", "^", 2.0),
+    "pure RL": ("-.", "v", 2.0),
+    "classical": ("-", "o", 1.1),
+    "oracle": (":", "s", 1.1),
+}
+#: The style of any other kind (a user's policy, ``kind = "user"`` by default).
+OTHER_STYLE = ("-", "D", 2.0)
+
+
+def policy_styles(res: Results) -> dict[str, dict[str, Any]]:
+    """Matplotlib keywords of each policy's line: a colour of its own (tab20's ten strong
+    shades, then its ten light ones: a user's policies first, then in the order of
+    :data:`KIND_STYLES`'s kinds, the best deployable classical policy first of its kind) and its
+    kind's line style, marker and width."""
+    import matplotlib
+
+    tab20 = matplotlib.colormaps["tab20"].colors
+    colours = tab20[0::2] + tab20[1::2]
+    kinds = {p: res.select(p)[0]["kind"] for p in res.policies}
+    rank = {kind: float(i) for i, kind in enumerate(KIND_STYLES)}
+    # Other kinds (a user's policy) first: the policy a user brings is the one to see; the best
+    # deployable classical policy, the learned agents' yardstick, first of the classical ones.
+    order = sorted(
+        res.policies,
+        key=lambda p: rank["classical"] - 0.5 if p == res.best_label else rank.get(kinds[p], -1.0),
+    )
+    out = {}
+    for j, p in enumerate(order):
+        style, marker, width = KIND_STYLES.get(kinds[p], OTHER_STYLE)
+        out[p] = {
+            "color": colours[j % len(colours)],
+            "linestyle": style,
+            "marker": marker,
+            "lw": width,
+        }
+    return out
+
+
 def figure_robustness(res: Results, path: Path, reference: str = "knee") -> None:
-    """RMSE versus μΘ per policy with 95 % bands, one panel per stiffness."""
+    """RMSE versus μΘ per policy with 95 % bands, one panel per stiffness, the legend beside
+    the panels."""
     plt = _plt()
     ks = res.values("spring_stiffness", group="grid", reference=reference)
     if not ks:
@@ -429,24 +471,32 @@ def figure_robustness(res: Results, path: Path, reference: str = "knee") -> None
     from exo_env import training_ranges
 
     mu_hi = training_ranges()["mu_theta"][1]
-    fig, axes = plt.subplots(1, len(ks), figsize=(3.6 * len(ks), 3.6), sharey=True, squeeze=False)
+    styles = policy_styles(res)
+    fig, axes = plt.subplots(
+        1,
+        len(ks),
+        figsize=(3.6 * len(ks) + 2.4, 3.8),
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
     for ax, k in zip(axes[0], ks, strict=True):
         mus = sorted(res.values("mu_theta", group="grid", reference=reference, spring_stiffness=k))
-        for j, p in enumerate(res.policies):
+        for p in res.policies:
             stats = [res.cell(p, reference=reference, spring_stiffness=k, mu_theta=m) for m in mus]
             mean = np.array([s[0] for s in stats])
             ci = np.nan_to_num(np.array([s[1] for s in stats]))
-            ax.plot(mus, mean, "o-", color=f"C{j}", label=p, ms=3)
-            ax.fill_between(mus, mean - ci, mean + ci, color=f"C{j}", alpha=0.2)
+            ax.plot(mus, mean, label=p, ms=3, **styles[p])
+            ax.fill_between(mus, mean - ci, mean + ci, color=styles[p]["color"], alpha=0.2, lw=0)
         if max(mus) > mu_hi:
             ax.axvspan(mu_hi, max(mus) + 0.05, color="0.9", zorder=0)
         title = f"k_s = {k:g} N/m" + ("" if in_training_range("spring_stiffness", k) else " (OOD)")
         ax.set(title=title, xlabel="μΘ", yscale="log")
         ax.grid(alpha=0.3, which="both")
     axes[0][0].set_ylabel(f"force RMSE (N), {reference}")
-    axes[0][-1].legend(fontsize=7)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right center", fontsize=7)
     fig.suptitle("Robustness to friction (grey: μΘ beyond the training range)", fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
@@ -484,6 +534,7 @@ def figure_heatmap(res: Results, path: Path) -> None:
         for a, k in enumerate(ks):
             for b, m in enumerate(mus):
                 ood = res.select(p, group="grid", mu_theta=m, spring_stiffness=k)[0]["ood"]
+                # White on the dark ends of the colour scale, black elsewhere.
                 ax.text(
                     b,
                     a,
@@ -491,6 +542,7 @@ def figure_heatmap(res: Results, path: Path) -> None:
                     ha="center",
                     va="center",
                     fontsize=7,
+                    color="white" if abs(grid[a, b]) > 60.0 else "black",
                 )
         ax.set_xticks(range(len(mus)), [f"{m:g}" for m in mus])
         ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
@@ -521,6 +573,7 @@ def figure_traces(traces: dict[str, Trace], path: Path, title: str) -> None:
         sharex=True,
         squeeze=False,
         gridspec_kw={"width_ratios": [3, 1.3]},
+        layout="constrained",
     )
     for row, (label, tr) in zip(axes, traces.items(), strict=True):
         row[0].plot(tr.time, tr.ref, "k--", lw=1, label="reference")
@@ -530,11 +583,11 @@ def figure_traces(traces: dict[str, Trace], path: Path, title: str) -> None:
         row[1].plot(tr.time, tr.force - tr.ref, "C0", lw=0.8)
         row[1].set_ylabel("error (N)", fontsize=8)
         row[1].grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper right")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside upper right", ncols=2, fontsize=7)
     axes[-1][0].set_xlabel("time (s)")
     axes[-1][1].set_xlabel("time (s)")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

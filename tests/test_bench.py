@@ -510,3 +510,22 @@ def test_a_run_of_other_policies_in_the_named_folder_is_kept(tmp_path, monkeypat
     main(["--policy", "baseline:p", *tiny, "--overwrite"])
     meta = json.loads((tmp_path / "results" / "default" / "metadata.json").read_text())
     assert meta["request"]["policies"] == ["baseline:p"]
+
+
+def test_every_policy_has_a_line_of_its_own_and_the_yardsticks_the_strongest_colours():
+    from exo_bench import report
+
+    kinds = ["classical"] * 12 + ["oracle"] * 3 + ["residual RL"] * 2 + ["pure RL", "user"]
+    rows = [_row(f"p{i}", 0.4, 0, 10.0 - 0.1 * i, kind) for i, kind in enumerate(kinds)]
+    rows += [{**_row("p3", 0.4, 1, 1.0), "group": "heldout"}]  # the best deployable classical
+    res = report.Results(rows, None)
+    assert res.best_label == "p3"
+    styles = report.policy_styles(res)
+    assert len({s["color"] for s in styles.values()}) == len(kinds)  # 19 colours, no repeat
+    import matplotlib
+
+    strong = set(matplotlib.colormaps["tab20"].colors[0::2])
+    for p in ("p18", "p15", "p16", "p17", "p3"):  # the user's, the learned, the yardstick
+        assert styles[p]["color"] in strong, p
+    assert styles["p15"]["linestyle"] == "--" and styles["p15"]["lw"] > styles["p0"]["lw"]
+    assert styles["p12"]["linestyle"] == ":" and styles["p0"]["linestyle"] == "-"
