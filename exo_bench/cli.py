@@ -74,14 +74,19 @@ def default_policies(rig: str = "nominal") -> tuple[str, ...]:
     return DEFAULT_POLICIES[:at] + tuned + DEFAULT_POLICIES[at:]
 
 
-def _git_commit() -> dict[str, Any]:
-    root = Path(__file__).resolve().parent.parent
+#: The checkout the package runs from.
+CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+def _git_commit(root: Path = CHECKOUT) -> dict[str, Any]:
+    """The checkout's commit, and whether anything tracked outside ``docs/`` differs from it."""
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
         ).stdout.strip()
+        # Changes to the documentation (where the committed runs write) do not change a run.
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)docs"],
             cwd=root,
             capture_output=True,
             text=True,
@@ -158,6 +163,8 @@ def run_benchmark(
     if backend == "ray" and address:
         preflight.ray_address(address)
     started = time.perf_counter()
+    # The code the run uses, read before it writes anything.
+    git = _git_commit()
     specs_given = list(specs)
     policies = [as_policy(s) for s in specs]
     if backend == "ray" and not all(isinstance(s, str) for s in specs):
@@ -249,7 +256,7 @@ def run_benchmark(
         "backend": backend,
         "chunk": chunk,
         "versions": _versions(),
-        "git": _git_commit(),
+        "git": git,
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "figures": figure_names,
     }
@@ -295,7 +302,7 @@ def render_report(res: report.Results, meta: dict[str, Any], figures: Sequence[s
         f"{len(meta['policies'])} policies × {meta['conditions']} conditions "
         f"({meta['episodes']} episodes) in {meta['wall_time_s']:.0f} s; commit "
         f"`{(meta['git']['commit'] or 'unknown')[:12]}`"
-        + (" (uncommitted changes)" if meta["git"]["dirty"] else "")
+        + (" (uncommitted changes outside docs/)" if meta["git"]["dirty"] else "")
         + ". Files: `results.csv` (one row per policy × condition × seed), `metadata.json`.",
         "",
         f"Grid: μΘ ∈ {grid['mu_theta']}, k_s ∈ {grid['spring_stiffness']} N/m, references "

@@ -529,3 +529,36 @@ def test_every_policy_has_a_line_of_its_own_and_the_yardsticks_the_strongest_col
         assert styles[p]["color"] in strong, p
     assert styles["p15"]["linestyle"] == "--" and styles["p15"]["lw"] > styles["p0"]["lw"]
     assert styles["p12"]["linestyle"] == ":" and styles["p0"]["linestyle"] == "-"
+
+
+def test_the_committed_benchmark_page_opens_with_the_header_it_is_written_with():
+    # docs/benchmark.md is make bench-docs' output: an edit of its opening by hand would be
+    # lost at the next run; the header's text lives in exo_bench/doc_header.md.
+    from pathlib import Path
+
+    from exo_bench.cli import DOC_HEADER
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "benchmark.md"
+    assert page.read_text().startswith(DOC_HEADER.read_text() + "\n## The committed run\n")
+
+
+def test_a_run_is_of_uncommitted_changes_only_where_the_code_differs(tmp_path):
+    # The committed runs write into docs/ of the checkout: that is not a change of the code.
+    import subprocess
+
+    from exo_bench.cli import _git_commit
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "report.md").write_text("old\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "c")
+    assert _git_commit(tmp_path)["dirty"] is False
+    (tmp_path / "docs" / "report.md").write_text("new\n")
+    assert _git_commit(tmp_path)["dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert _git_commit(tmp_path)["dirty"] is True
