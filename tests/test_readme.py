@@ -1,5 +1,6 @@
 """The README's code runs: its Python blocks in order and in one namespace, as a reader runs
-them, and its shell commands in their cheapest form."""
+them, and its shell commands in their cheapest form; its headline figures are the committed
+benchmark's."""
 
 from __future__ import annotations
 
@@ -88,3 +89,25 @@ def test_the_readme_shell_commands_parse(monkeypatch):
         except SystemExit as err:
             raise AssertionError(f"README: {command!r} does not parse (exit {err.code})") from err
         raise AssertionError(f"README: {command!r} never parsed its arguments")
+
+
+def test_the_readme_headline_is_the_committed_benchmarks():
+    # Each row of the README's held-out table names a policy of docs/benchmark/report.md (the
+    # longest label the row contains) and gives that policy's held-out RMSE as the report does.
+    report = (README.parent / "docs" / "benchmark" / "report.md").read_text()
+    summary = report.split("\n| policy | kind | held-out RMSE (N) |", 1)[1].split("\n\n", 1)[0]
+    held_out = {}
+    for line in summary.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) > 3 and re.fullmatch(r"\d+\.\d+ ± \d+\.\d+", cells[2]):
+            held_out[cells[0]] = cells[2]
+    assert len(held_out) >= 10
+    text = README.read_text()
+    table = text.split("| policy | held-out RMSE (N) |\n|---|---|\n", 1)[1].split("\n\n", 1)[0]
+    rows = table.splitlines()
+    assert len(rows) >= 5
+    for row in rows:
+        label, value = (c.strip() for c in row.strip("|").split("|"))
+        plain = label.replace("`", "")
+        policy = max((p for p in held_out if p in plain), key=len)
+        assert value == held_out[policy], (label, policy)
