@@ -109,6 +109,44 @@ def test_the_loop_refuses_what_does_not_step_in_rust_or_does_not_fit():
         run.advance(actor, 5)
 
 
+def test_a_policy_or_batch_in_another_threads_run_is_a_clear_error_not_a_panic():
+    # The GIL is released while a run steps: a second run of the same policy, or a run on a
+    # batch another thread is stepping, is refused by name (before, a panic: Already borrowed).
+    import threading
+
+    policy = ExportedPolicy(EXPORTS.format("pure_ppo"))
+
+    def batch(seconds):
+        venv = BowdenForceVectorEnv(256, episode_seconds=seconds, **policy.env_kwargs)
+        venv.reset(seed=0)
+        return venv
+
+    busy, other = batch(5.0), batch(0.5)
+    core = policy.core_policy(256)
+    errors: list[str] = []
+
+    def first():
+        try:
+            _core.EpisodeRun(busy._batch.core, busy._batch.obs).advance(core, 10**6)
+        except RuntimeError as e:  # the main thread took the policy first
+            errors.append(str(e))
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    second = _core.EpisodeRun(other._batch.core, other._batch.obs)
+    while thread.is_alive() and len(errors) < 2:
+        for attempt in (
+            lambda: second.advance(core, 1),  # the same policy, another batch
+            lambda: _core.EpisodeRun(busy._batch.core, busy._batch.obs),  # the same batch
+        ):
+            try:
+                attempt()
+            except RuntimeError as e:
+                errors.append(str(e))
+    thread.join()
+    assert errors and all("is in use by another call" in e for e in errors), errors
+
+
 def test_a_preset_row_does_not_depend_on_the_loop_with_its_plant_told():
     # The oracle is told the episodes' plants before the loop, whichever loop runs.
     conditions = _conditions()[:4]

@@ -6,7 +6,7 @@ use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2,
     PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -261,13 +261,22 @@ pub struct EpisodeRun {
     obs: Py<numpy::PyArray2<f32>>,
 }
 
+/// The error of a run that finds `what` in another call: another thread stepping the batch or
+/// running the same policy (the GIL is released while they step).
+fn in_use(what: &str) -> PyErr {
+    PyRuntimeError::new_err(format!(
+        "{what} is in use by another call (another thread's step or run): a batch, its \
+         observations and a policy take one call at a time; give each thread its own"
+    ))
+}
+
 #[pymethods]
 impl EpisodeRun {
     /// A run of `batch` from the observations `obs` of its reset (updated as it steps).
     #[new]
     fn new(batch: Bound<'_, BatchCore>, obs: Bound<'_, PyAny>) -> PyResult<Self> {
         let (n, dim) = {
-            let b = batch.borrow();
+            let b = batch.try_borrow().map_err(|_| in_use("the batch"))?;
             (b.batch.len(), b.batch.observation_dim())
         };
         let Ok(obs) = obs.cast_into::<numpy::PyArray2<f32>>() else {
@@ -302,19 +311,27 @@ impl EpisodeRun {
                 "steps = 0 is out of range: allowed 1 <= steps <= 1e15",
             ));
         }
-        let mut batch = self.batch.bind(py).borrow_mut();
+        let mut batch = self
+            .batch
+            .bind(py)
+            .try_borrow_mut()
+            .map_err(|_| in_use("the batch"))?;
         batch.guard.check("batch")?;
-        let mut obs_array = self.obs.bind(py).readwrite();
+        let mut obs_array = self
+            .obs
+            .bind(py)
+            .try_readwrite()
+            .map_err(|_| in_use("the observation array"))?;
         let obs = slice2_mut(&mut obs_array, "obs")?;
         let run = &mut self.run;
         let fault = batch.guard.take_fault();
         let core = &mut batch.batch;
         let outcome = if let Ok(mlp) = policy.cast::<crate::learned::MlpPolicy>() {
-            let mut mlp = mlp.borrow_mut();
+            let mut mlp = mlp.try_borrow_mut().map_err(|_| in_use("the policy"))?;
             let policy: &mut dyn BatchPolicy = &mut mlp.mlp;
             py.detach(|| guard::run(fault, || run.advance(core, policy, obs, steps)))
         } else if let Ok(c) = policy.cast::<crate::controllers::Controllers>() {
-            let mut c = c.borrow_mut();
+            let mut c = c.try_borrow_mut().map_err(|_| in_use("the policy"))?;
             let policy: &mut dyn BatchPolicy = &mut c.batch;
             py.detach(|| guard::run(fault, || run.advance(core, policy, obs, steps)))
         } else {
