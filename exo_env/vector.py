@@ -118,6 +118,18 @@ def _consecutive(seeds: Sequence[int | None]) -> bool:
     return all(int(s) == first + i for i, s in enumerate(seeds))  # type: ignore[arg-type]
 
 
+def _autoreset_mode(mode: Any, allowed: Sequence[AutoresetMode]) -> AutoresetMode:
+    """``mode`` as an ``AutoresetMode`` (or its string value), one of ``allowed``."""
+    try:
+        parsed = AutoresetMode(mode)
+    except ValueError:
+        parsed = None
+    if parsed is None or parsed not in allowed:
+        names = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in allowed)
+        raise ValueError(f"autoreset_mode must be one of {names}, got {mode!r}")
+    return parsed
+
+
 def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None] | None:
     if seed is None:
         return None
@@ -137,18 +149,30 @@ def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None] 
 class BowdenForceVectorEnv(VectorEnv):
     """``num_envs`` BowdenForce environments stepped in Rust (Gymnasium vector API).
 
-    Autoreset is same-step (``metadata["autoreset_mode"]``): when environment ``i`` ends, the
-    returned observation is the first of its next episode, ``infos["final_obs"][i]`` holds the
-    last one (``infos["_final_obs"]`` marks which). ``infos`` also carries per-environment
-    arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension, speed, command;
-    after an autoreset, those of the new episode's start, the last step's being in
-    ``infos["final_info"]``).
+    Autoreset is same-step by default (``metadata["autoreset_mode"]``): when environment ``i``
+    ends, the returned observation is the first of its next episode, ``infos["final_obs"][i]``
+    holds the last one (``infos["_final_obs"]`` marks which). ``infos`` also carries
+    per-environment arrays of ``INFO_KEYS`` (true force, reading, reference, motor-side tension,
+    speed, command; after an autoreset, those of the new episode's start, the last step's being
+    in ``infos["final_info"]``).
+
+    ``autoreset_mode=AutoresetMode.NEXT_STEP`` (Gymnasium's default, which its observation
+    wrappers such as ``NormalizeObservation`` require; also its string value ``"NextStep"``)
+    returns the last observation in the step that ends an episode, and resets the environment
+    in the next step instead of stepping it: that step ignores its action and returns the new
+    episode's first observation, reward 0, neither terminated nor truncated, with that reset's
+    ``INFO_KEYS``; there are no ``final_obs`` or ``final_info``. Both modes draw the same
+    episodes from the same seeds. ``gymnasium.make_vec(..., vectorization_mode=
+    "vector_entry_point", autoreset_mode=...)`` passes it on.
+
     Keywords are those of :class:`exo_env.BowdenForceEnv`. With ``conditions`` (a list of
     keyword dicts, one per environment, each updating ``kwargs``) every environment has its own
     configuration (reference, parameters, ...) and ``num_envs`` is ``len(conditions)``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    #: The autoreset modes the batch steps.
+    AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
 
     def __init__(
         self,
@@ -156,8 +180,10 @@ class BowdenForceVectorEnv(VectorEnv):
         env_id: str = "exo_env/BowdenForce-v0",
         *,
         conditions: Sequence[Mapping[str, Any]] | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ):
+        mode = _autoreset_mode(autoreset_mode, self.AUTORESET_MODES)
         if kwargs.get("render_mode") is not None:
             raise ValueError("render_mode is not supported by the batched environment")
         kwargs.pop("render_mode", None)
@@ -181,6 +207,8 @@ class BowdenForceVectorEnv(VectorEnv):
                         f"conditions[0] {template.observation_names}: they must agree"
                     )
             self._batch = RustBatch(len(envs), template, envs)
+        self._batch.core.next_step = mode == AutoresetMode.NEXT_STEP
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.num_envs = self._batch.num_envs
         self.single_observation_space = template.observation_space
         self.single_action_space = template.action_space
@@ -221,7 +249,7 @@ class BowdenForceVectorEnv(VectorEnv):
         b.step(actions)
         infos = self._infos()
         done = b.terminated | b.truncated
-        if done.any():
+        if done.any() and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
             final = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 final[i] = b.final_obs[i].copy()

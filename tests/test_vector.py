@@ -100,6 +100,96 @@ def test_gymnasium_vector_contract():
     assert all(venv.params(i)["mu_theta"] == 0.3 for i in range(n))
 
 
+def _episodes(venv, steps, seed):
+    """Per environment, the (obs, reward, terminated, truncated) of each step taken in an
+    episode and the first observation of each episode, under actions that follow each
+    environment's own step in its episode; under next-step autoreset, its reset steps
+    are checked and folded in as the same-step batch reports them."""
+    n = venv.num_envs
+    next_step = venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, _ = venv.reset(seed=seed)
+    record = [[("first", obs[i].copy())] for i in range(n)]
+    at = np.zeros(n, dtype=int)
+    waiting = np.zeros(n, dtype=bool)
+    for _ in range(steps):
+        actions = (0.3 * np.sin(0.07 * at * (np.arange(n) + 2)))[:, None]
+        obs, rewards, terminated, truncated, infos = venv.step(actions)
+        for i in range(n):
+            if waiting[i]:  # the reset step: the first observation, nothing earned
+                assert (rewards[i], terminated[i], truncated[i]) == (0.0, False, False)
+                record[i].append(("first", obs[i].copy()))
+                waiting[i] = False
+                continue
+            ended = terminated[i] or truncated[i]
+            last = infos["final_obs"][i] if ended and not next_step else obs[i]
+            record[i].append((last.copy(), rewards[i], terminated[i], truncated[i]))
+            if ended:
+                at[i] = 0
+                if next_step:
+                    assert "final_obs" not in infos
+                    waiting[i] = True
+                else:
+                    record[i].append(("first", obs[i].copy()))
+            else:
+                at[i] += 1
+    return record
+
+
+def test_next_step_autoreset_draws_the_same_episodes_and_serves_gymnasiums_wrappers():
+    conditions = [{"episode_seconds": s} for s in (0.02, 0.05, 0.03)]
+    same = _episodes(BowdenForceVectorEnv(conditions=conditions, randomize=True), 140, 3)
+    nxt = BowdenForceVectorEnv(conditions=conditions, randomize=True, autoreset_mode="NextStep")
+    assert nxt.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert BowdenForceVectorEnv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    got = _episodes(nxt, 140, 3)
+    for i, (a, b) in enumerate(zip(same, got, strict=True)):
+        assert sum(isinstance(e[0], str) for e in b) >= 3, i  # episodes begun by resets
+        for x, y in zip(a[: len(b)], b, strict=True):
+            assert len(x) == len(y)
+            for u, v in zip(x, y, strict=True):
+                np.testing.assert_array_equal(u, v)
+    # Gymnasium's observation wrappers take it (they refuse same-step autoreset), and
+    # make_vec passes the mode on.
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        episode_seconds=0.03,
+    )
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        gym.wrappers.vector.NormalizeObservation(BowdenForceVectorEnv(2))
+    wrapped = gym.wrappers.vector.RecordEpisodeStatistics(
+        gym.wrappers.vector.NormalizeObservation(venv)
+    )
+    wrapped.reset(seed=0)
+    lengths = []
+    for _ in range(70):
+        *_, infos = wrapped.step(np.zeros((2, 1)))
+        if "episode" in infos:
+            lengths.append(infos["episode"]["l"].tolist())
+    assert lengths[0] == [30, 30]
+    # The evaluation loop records the same-step episodes whatever the batch's own mode.
+    from baselines import make_policy
+
+    template = BowdenForceVectorEnv(conditions=conditions)
+
+    runs = []
+    for mode in AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP:
+        venv = BowdenForceVectorEnv(conditions=conditions, autoreset_mode=mode)
+        venv.reset(seed=1)
+        runs.append(venv.run_episodes(make_policy("pd", template).core_policy(3)))
+        assert venv.metadata["autoreset_mode"] == mode
+    for key in ("force", "command", "length"):
+        np.testing.assert_array_equal(runs[0][key], runs[1][key])
+
+
+@pytest.mark.parametrize("mode", ["Disabled", AutoresetMode.DISABLED, "next_step", 1])
+def test_an_autoreset_mode_the_batch_does_not_step_is_refused_by_name(mode):
+    with pytest.raises(ValueError, match=r"autoreset_mode must be one of .*NEXT_STEP.*got"):
+        BowdenForceVectorEnv(2, autoreset_mode=mode)
+
+
 @pytest.mark.parametrize(
     "actions",
     [

@@ -5,10 +5,14 @@
 //! `i` of a batch is bit-identical to a single [`ForceEnv`] reset with `s + i`. Environments are
 //! independent, so the results do not depend on the number of threads.
 //!
-//! Autoreset is same-step (SB3's convention, and Gymnasium's `AutoresetMode.SAME_STEP`): an
-//! environment that terminates or truncates writes its final observation into `final_obs`, is
-//! reset at once (drawing its next episode from its own master generator), and returns the first
-//! observation of the new episode in `obs`.
+//! Autoreset is same-step by default (SB3's convention, and Gymnasium's
+//! `AutoresetMode.SAME_STEP`): an environment that terminates or truncates writes its final
+//! observation into `final_obs`, is reset at once (drawing its next episode from its own master
+//! generator), and returns the first observation of the new episode in `obs`. With
+//! [`Autoreset::NextStep`] (Gymnasium's default, which its observation wrappers need) it returns
+//! its final observation in `obs`, and the next step resets it instead of stepping it: that
+//! step ignores its action and returns the new episode's first observation, reward 0, neither
+//! terminated nor truncated. Both draw the same episodes.
 
 use crate::env::{EnvConfig, ForceEnv, IntoValidConfig, StepInfo, ValidConfig};
 use crate::error::{check_range, Error, Result};
@@ -22,6 +26,17 @@ pub use episodes::EpisodeRun;
 /// Batches smaller than this (and every batch when the pool has one thread) are stepped on the
 /// calling thread.
 pub const PARALLEL_THRESHOLD: usize = 64;
+
+/// When an environment that has ended its episode starts the next (Gymnasium's
+/// `AutoresetMode`; the module's documentation says what each returns).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Autoreset {
+    /// In the step that ends the episode.
+    #[default]
+    SameStep,
+    /// In the step after it, which takes no action.
+    NextStep,
+}
 
 /// Output buffers of [`BatchEnv::step`], one row or entry per environment.
 pub struct StepBuffers<'a> {
@@ -42,6 +57,10 @@ pub struct BatchEnv {
     /// that reading them all is one pass over one array.
     infos: Vec<StepInfo>,
     dim: usize,
+    autoreset: Autoreset,
+    /// Under [`Autoreset::NextStep`]: the environments whose episode ended in the last step,
+    /// which the next step resets.
+    ended: Vec<bool>,
 }
 
 /// Memory a batch may take: the environments of a batch need at most this much (estimated
@@ -119,6 +138,8 @@ impl BatchEnv {
             final_infos: reports(n)?,
             infos: reports(n)?,
             envs,
+            autoreset: Autoreset::SameStep,
+            ended: vec![false; n],
         })
     }
 
@@ -162,7 +183,26 @@ impl BatchEnv {
             final_infos: reports(n)?,
             infos: reports(n)?,
             dim,
+            autoreset: Autoreset::SameStep,
+            ended: vec![false; n],
         })
+    }
+
+    /// When an ended episode's environment starts the next (same-step unless set).
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
+    }
+
+    /// Sets when an ended episode's environment starts the next (an environment already
+    /// waiting for its next-step reset gets it in the next step either way).
+    pub fn set_autoreset(&mut self, autoreset: Autoreset) {
+        self.autoreset = autoreset;
+    }
+
+    /// Whether environment `i`'s episode ended in the last step and it waits for the next
+    /// step's reset ([`Autoreset::NextStep`]).
+    pub fn awaits_reset(&self, i: usize) -> bool {
+        self.ended[i]
     }
 
     /// Number of environments.
@@ -214,6 +254,7 @@ impl BatchEnv {
             Rows::new(&mut self.infos, n)?,
             Rows::new(obs, n)?,
         );
+        self.ended.fill(false);
         let out = for_each_chunk(parts, 1, workers(n), |rows, (env, info, row)| {
             crate::interrupt::check()?;
             let (env, info) = (&mut env[0], &mut info[0]);
@@ -245,6 +286,7 @@ impl BatchEnv {
                 max: (self.envs.len() - 1) as f64,
             });
         }
+        self.ended[i] = false;
         self.envs[i].reset(seed, overrides, obs_row)?;
         self.infos[i] = *self.envs[i].info();
         Ok(())
@@ -282,15 +324,19 @@ impl BatchEnv {
                 });
             }
         }
-        if let Some(i) = self.envs.iter().position(ForceEnv::needs_reset) {
+        let ended = &self.ended;
+        if let Some(i) = (0..n).position(|i| self.envs[i].needs_reset() && !ended[i]) {
             return Err(Error::State(format!(
                 "environment {i} has no running episode (its reset failed or was interrupted): \
                  reset the batch before step()"
             )));
         }
-        let dim = self.dim;
+        let (dim, next_step) = (self.dim, self.autoreset == Autoreset::NextStep);
         let parts = (
-            Rows::new(&mut self.envs, n)?,
+            (
+                Rows::new(&mut self.envs, n)?,
+                Rows::new(&mut self.ended, n)?,
+            ),
             Rows::new(&mut self.final_infos, n)?,
             Rows::new(&mut self.infos, n)?,
             Rows::new(out.obs, n)?,
@@ -301,9 +347,12 @@ impl BatchEnv {
         );
         let out = for_each_chunk(parts, GROUP, workers(n), |rows, chunk| {
             crate::interrupt::check()?;
-            let (envs, final_infos, infos, obs, rewards, terminated, truncated, final_obs) = chunk;
+            let ((envs, ended), final_infos, infos, obs, rewards, terminated, truncated, final_obs) =
+                chunk;
             let group = Group {
                 envs,
+                ended,
+                next_step,
                 final_infos,
                 infos,
                 actions: &actions[rows],
@@ -336,6 +385,10 @@ pub const GROUP: usize = LANES;
 
 struct Group<'a> {
     envs: &'a mut [ForceEnv],
+    /// Which of them wait for their next-step reset (they take no step).
+    ended: &'a mut [bool],
+    /// Whether an environment that ends waits for the next step's reset.
+    next_step: bool,
     final_infos: &'a mut [StepInfo],
     infos: &'a mut [StepInfo],
     actions: &'a [f64],
@@ -352,13 +405,18 @@ fn step_group(
 ) -> Result<()> {
     let Group {
         envs,
+        ended,
+        next_step,
         final_infos,
         infos,
         actions,
     } = group;
-    // The batch checked the buffers' lengths.
-    for (env, &a) in envs.iter_mut().zip(actions) {
-        env.begin_step(a)?;
+    // The batch checked the buffers' lengths. An environment waiting for its reset has no step
+    // to begin, so no period is pending for it below.
+    for ((env, &a), &waits) in envs.iter_mut().zip(actions).zip(ended.iter()) {
+        if !waits {
+            env.begin_step(a)?;
+        }
     }
     let mut commands = [0.0f64; GROUP];
     let mut active = [false; GROUP];
@@ -400,6 +458,14 @@ fn step_group(
     }
     for (k, env) in envs.iter_mut().enumerate() {
         let row = &mut obs[k * dim..(k + 1) * dim];
+        if ended[k] {
+            // The next-step reset: the new episode's first observation, nothing earned.
+            ended[k] = false;
+            env.reset(None, &[], row)?;
+            (rewards[k], terminated[k], truncated[k]) = (0.0, false, false);
+            infos[k] = *env.info();
+            continue;
+        }
         let r = env.finish_step(row);
         rewards[k] = r.reward;
         terminated[k] = r.terminated;
@@ -407,7 +473,11 @@ fn step_group(
         if r.terminated || r.truncated {
             final_obs[k * dim..(k + 1) * dim].copy_from_slice(row);
             final_infos[k] = *env.info();
-            env.reset(None, &[], row)?;
+            if next_step {
+                ended[k] = true;
+            } else {
+                env.reset(None, &[], row)?;
+            }
         }
         infos[k] = *env.info();
     }

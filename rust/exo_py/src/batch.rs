@@ -82,6 +82,23 @@ impl BatchCore {
         })
     }
 
+    /// Whether an environment that ends its episode starts the next in the following step
+    /// (next-step autoreset, Gymnasium's default) rather than in the step that ends it
+    /// (same-step, the default here and SB3's convention).
+    #[getter]
+    fn get_next_step(&self) -> bool {
+        self.batch.autoreset() == exo_core::batch::Autoreset::NextStep
+    }
+
+    #[setter]
+    fn set_next_step(&mut self, next_step: bool) {
+        self.batch.set_autoreset(if next_step {
+            exo_core::batch::Autoreset::NextStep
+        } else {
+            exo_core::batch::Autoreset::SameStep
+        });
+    }
+
     /// Resets all; with `seed`, environment `i` is seeded `seed + i`.
     #[pyo3(signature = (obs, seed = None))]
     fn reset(

@@ -99,6 +99,26 @@ impl EpisodeRun {
                 ),
             ));
         }
+        if let Some(i) = (0..self.n).position(|i| batch.awaits_reset(i)) {
+            return Err(Error::State(format!(
+                "environment {i} waits for its next-step reset: a run starts from a reset batch"
+            )));
+        }
+        // The run's record is of same-step autoreset whatever the batch's own mode.
+        let mode = batch.autoreset();
+        batch.set_autoreset(super::Autoreset::SameStep);
+        let out = self.steps_of(batch, policy, obs, max_steps);
+        batch.set_autoreset(mode);
+        out
+    }
+
+    fn steps_of(
+        &mut self,
+        batch: &mut BatchEnv,
+        policy: &mut dyn BatchPolicy,
+        obs: &mut [f32],
+        max_steps: usize,
+    ) -> Result<usize> {
         let mut taken = 0;
         while taken < max_steps && !self.finished() {
             for v in [&mut self.force, &mut self.force_ref, &mut self.command] {

@@ -233,3 +233,104 @@ fn a_run_of_episodes_records_each_up_to_its_own_end_and_then_stops() {
     let mut other = BatchEnv::new(EnvConfig::default(), 2).unwrap();
     assert!(run.advance(&mut other, &mut policy, &mut obs, 1).is_err());
 }
+
+#[test]
+fn next_step_autoreset_draws_the_same_episodes_a_step_later() {
+    // Episodes of 20, 30 and 50 steps (the ends fall on different steps): under next-step
+    // autoreset the step that ends an episode returns its final observation, and the next
+    // one, whose action is ignored, the new episode's first observation with reward 0; every
+    // other step is the same-step batch's, episode for episode.
+    let configs = || -> Vec<EnvConfig> {
+        [0.02, 0.05, 0.03]
+            .iter()
+            .map(|&s| EnvConfig {
+                episode_seconds: Some(s),
+                ..config()
+            })
+            .collect()
+    };
+    let (n, steps) = (3, 170);
+    // Per environment and mode: (episode, step in it, obs, reward, terminated, truncated).
+    type Event = (usize, usize, Vec<f32>, f64, bool, bool);
+    let mut events: [Vec<Vec<Event>>; 2] = [vec![Vec::new(); n], vec![Vec::new(); n]];
+    for (m, mode) in [Autoreset::SameStep, Autoreset::NextStep]
+        .into_iter()
+        .enumerate()
+    {
+        let mut batch = BatchEnv::from_configs(configs()).unwrap();
+        batch.set_autoreset(mode);
+        let dim = batch.observation_dim();
+        let mut out = Out::new(&batch);
+        batch.reset(Some(7), &mut out.obs).unwrap();
+        let mut at = vec![(0usize, 0usize); n]; // (episode, step in it)
+        let mut waiting = vec![false; n];
+        for _ in 0..steps {
+            let actions: Vec<f32> = (0..n)
+                .map(|i| 0.3 * ((at[i].1 * (i + 2) + 7 * at[i].0) as f32 * 0.09).sin())
+                .collect();
+            out.step(&mut batch, &actions).unwrap();
+            for i in 0..n {
+                let row = out.obs[i * dim..(i + 1) * dim].to_vec();
+                let (rew, term, trunc) = (out.rew[i], out.term[i], out.trunc[i]);
+                if waiting[i] {
+                    // The reset step: the first observation of the next episode, nothing else.
+                    assert_eq!((rew, term, trunc), (0.0, false, false));
+                    assert!(!batch.awaits_reset(i));
+                    waiting[i] = false;
+                    events[m][i].push((at[i].0, usize::MAX, row, rew, term, trunc));
+                    continue;
+                }
+                let ended = term || trunc;
+                if ended && mode == Autoreset::NextStep {
+                    assert_eq!(&row[..], &out.last[i * dim..(i + 1) * dim]);
+                    assert!(batch.awaits_reset(i));
+                    waiting[i] = true;
+                }
+                let (e, t) = at[i];
+                if ended && mode == Autoreset::SameStep {
+                    // The final observation, then (as the next-step reset step) the new first.
+                    let last = out.last[i * dim..(i + 1) * dim].to_vec();
+                    events[m][i].push((e, t, last, rew, term, trunc));
+                    events[m][i].push((e + 1, usize::MAX, row, 0.0, false, false));
+                } else {
+                    events[m][i].push((e, t, row, rew, term, trunc));
+                }
+                at[i] = if ended { (e + 1, 0) } else { (e, t + 1) };
+            }
+        }
+    }
+    let [same_step, next_step] = &events;
+    for (i, (same, next)) in same_step.iter().zip(next_step).enumerate() {
+        assert!(next.len() > 100 && next.iter().filter(|e| e.1 == usize::MAX).count() >= 2);
+        // The same-step record runs ahead by one step an episode: compare what both have.
+        assert_eq!(&same[..next.len()], &next[..], "environment {i}");
+    }
+}
+
+#[test]
+fn a_run_of_episodes_records_the_same_under_either_autoreset_and_keeps_the_batchs() {
+    use crate::control::batch::ControllerBatch;
+    // Episodes of 20, 50 and 30 steps: the record goes on past the shorter ones' ends, where
+    // the batch's own next-step autoreset would leave its mark.
+    let record = |mode: Autoreset| {
+        let configs: Vec<EnvConfig> = [0.02, 0.05, 0.03]
+            .iter()
+            .map(|&s| EnvConfig {
+                episode_seconds: Some(s),
+                ..config()
+            })
+            .collect();
+        let mut batch = BatchEnv::from_configs(configs).unwrap();
+        batch.set_autoreset(mode);
+        let layout = batch.env(0).layout().clone();
+        let mut policy = ControllerBatch::new("pd", 1e-3, Vec::new(), layout, 3).unwrap();
+        let mut obs = vec![0.0; 3 * batch.observation_dim()];
+        batch.reset(Some(3), &mut obs).unwrap();
+        let mut run = EpisodeRun::new(3, batch.observation_dim());
+        run.advance(&mut batch, &mut policy, &mut obs, 1000)
+            .unwrap();
+        assert_eq!(batch.autoreset(), mode);
+        (run.lengths().to_vec(), run.force)
+    };
+    assert_eq!(record(Autoreset::SameStep), record(Autoreset::NextStep));
+}
