@@ -112,6 +112,7 @@ impl EpisodeRun {
         out
     }
 
+    /// The steps of [`EpisodeRun::advance`], its checks passed, under same-step autoreset.
     fn steps_of(
         &mut self,
         batch: &mut BatchEnv,

@@ -333,4 +333,20 @@ fn a_run_of_episodes_records_the_same_under_either_autoreset_and_keeps_the_batch
         (run.lengths().to_vec(), run.force)
     };
     assert_eq!(record(Autoreset::SameStep), record(Autoreset::NextStep));
+    // A batch with an environment waiting for its next-step reset is no start for a run.
+    let mut batch = BatchEnv::new(config(), 2).unwrap();
+    batch.set_autoreset(Autoreset::NextStep);
+    let mut out = Out::new(&batch);
+    batch.reset(Some(3), &mut out.obs).unwrap();
+    while !batch.awaits_reset(0) {
+        out.step(&mut batch, &[0.0, 0.0]).unwrap();
+    }
+    let layout = batch.env(0).layout().clone();
+    let mut policy = ControllerBatch::new("pd", 1e-3, Vec::new(), layout, 2).unwrap();
+    let err = EpisodeRun::new(2, batch.observation_dim())
+        .advance(&mut batch, &mut policy, &mut out.obs, 1)
+        .unwrap_err();
+    assert!(err
+        .to_string()
+        .contains("environment 0 waits for its next-step reset"));
 }
