@@ -7,7 +7,12 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Error {
     /// A numeric value outside its validated range.
-    #[error("{name} = {value} is out of range: allowed {min} <= {name} <= {max}")]
+    #[error(
+        "{name} = {} is out of range: allowed {} <= {name} <= {}",
+        Num(*value),
+        Num(*min),
+        Num(*max)
+    )]
     OutOfRange {
         name: String,
         value: f64,
@@ -18,7 +23,7 @@ pub enum Error {
     #[error("{name} must be finite, got {value}")]
     NotFinite { name: String, value: f64 },
     /// A non-integer value for an integer quantity.
-    #[error("{name} must be a whole number, got {value}")]
+    #[error("{name} must be a whole number, got {}", Num(*value))]
     NotInteger { name: String, value: f64 },
     /// A value of the wrong type (`expected` in words, `got` the type's name).
     #[error("{name} must be {expected}, got {got}")]
@@ -46,6 +51,22 @@ pub enum Error {
     /// An allocation whose size comes from the caller failed.
     #[error("{what} needs {bytes} bytes, which could not be allocated")]
     OutOfMemory { what: String, bytes: usize },
+}
+
+/// A number as an error message shows it: as Rust writes it (the shortest that reads back
+/// exactly), but in exponent form where that would run to many digits (|x| ≥ 10¹⁶ or below
+/// 10⁻⁹), so that `1e308` is not three hundred digits long.
+struct Num(f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a.is_finite() && (a >= 1e16 || (a > 0.0 && a < 1e-9)) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 
 /// Result alias for the core.
@@ -98,4 +119,36 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
         .or_else(|| payload.downcast_ref::<String>().cloned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_stay_short_at_any_magnitude() {
+        let e = |value: f64| Error::OutOfRange {
+            name: "mu_theta".into(),
+            value,
+            min: 0.0,
+            max: 3.0,
+        };
+        assert_eq!(
+            e(1e308).to_string(),
+            "mu_theta = 1e308 is out of range: allowed 0 <= mu_theta <= 3"
+        );
+        assert_eq!(e(-2.5e-12).to_string().split(' ').nth(2), Some("-2.5e-12"));
+        // Ordinary values as before: the shortest form that reads back exactly.
+        assert_eq!(e(3.5).to_string().split(' ').nth(2), Some("3.5"));
+        assert_eq!(e(0.000001).to_string().split(' ').nth(2), Some("0.000001"));
+        assert_eq!(
+            e(123456789.0).to_string().split(' ').nth(2),
+            Some("123456789")
+        );
+        let whole = Error::NotInteger {
+            name: "n".into(),
+            value: 1.5e20,
+        };
+        assert_eq!(whole.to_string(), "n must be a whole number, got 1.5e20");
+    }
 }

@@ -184,7 +184,8 @@ crate::options_table! {
         /// Physics steps per control period; `control_dt / physics_substeps` must lie in
         /// [1e-6, 1e-3] s.
         physics_substeps: u32 = 10, Bounds::range(1.0, 1000.0), "-";
-        /// Episode length; `None` means three gait cycles, or the profile's natural length.
+        /// Episode length, at least one control period; `None` means three gait cycles, or the
+        /// profile's natural length.
         episode_seconds: Option<f64> = None, Bounds::range(1.0e-4, 1.0e5), "s";
         /// Control periods each action is held for.
         action_repeat: u32 = 1, Bounds::range(1.0, 1000.0), "-";
@@ -363,7 +364,17 @@ impl EnvConfig {
             ));
         }
         if let Some(s) = self.episode_seconds {
-            crate::error::check_range("episode_seconds", s, self.control_dt, 1.0e5)?;
+            // At least one control period: the bound follows control_dt, so say so.
+            if crate::error::check_range("episode_seconds", s, self.control_dt, 1.0e5).is_err() {
+                return Err(Error::invalid(
+                    "episode_seconds",
+                    format!(
+                        "{s} s is outside one control period to 100000 s: allowed control_dt \
+                         ({} s) <= episode_seconds <= 100000",
+                        self.control_dt
+                    ),
+                ));
+            }
         }
         if let Some(r) = &self.residual {
             preset::build(&r.base, self.control_dt, &r.settings.0)?;
@@ -557,9 +568,10 @@ mod tests {
         );
         let err = EnvConfig::from_keywords(&kw(&[("episode_seconds", Value::Float(5e-4))]), false)
             .unwrap_err();
-        assert!(
-            err.to_string().contains("episode_seconds = 0.0005"),
-            "{err}"
+        assert_eq!(
+            err.to_string(),
+            "episode_seconds: 0.0005 s is outside one control period to 100000 s: allowed \
+             control_dt (0.001 s) <= episode_seconds <= 100000"
         );
     }
 
