@@ -501,6 +501,17 @@ def figure_robustness(res: Results, path: Path, reference: str = "knee") -> None
     plt.close(fig)
 
 
+#: The heatmap's colour scale spans RMSE ratios from 2^-N to 2^N (−75 % to +300 %; beyond, the
+#: cell's number says how far).
+HEATMAP_OCTAVES = 2
+
+
+def change_colour(change: np.ndarray) -> np.ndarray:
+    """The heatmap's colour value of an RMSE change in %: log2 of the RMSE ratio, so that
+    halving (−50 %) and doubling (+100 %) are equally strong."""
+    return np.log2(np.maximum(1.0 + np.asarray(change, np.float64) / 100.0, 1e-9))
+
+
 def figure_heatmap(res: Results, path: Path) -> None:
     """RMSE change relative to the best deployable classical policy (else the reference
     policy) across μΘ × k_s (mean over references)."""
@@ -530,7 +541,15 @@ def figure_heatmap(res: Results, path: Path) -> None:
             for b, m in enumerate(mus):
                 mine = res.cell(p, mu_theta=m, spring_stiffness=k)[0]
                 grid[a, b] = 100.0 * (mine / base[(m, k)] - 1.0)
-        image = ax.imshow(grid, origin="lower", cmap="RdBu_r", vmin=-100, vmax=100, aspect="auto")
+        ratio = change_colour(grid)
+        image = ax.imshow(
+            ratio,
+            origin="lower",
+            cmap="RdBu_r",
+            vmin=-HEATMAP_OCTAVES,
+            vmax=HEATMAP_OCTAVES,
+            aspect="auto",
+        )
         for a, k in enumerate(ks):
             for b, m in enumerate(mus):
                 ood = res.select(p, group="grid", mu_theta=m, spring_stiffness=k)[0]["ood"]
@@ -542,7 +561,7 @@ def figure_heatmap(res: Results, path: Path) -> None:
                     ha="center",
                     va="center",
                     fontsize=7,
-                    color="white" if abs(grid[a, b]) > 60.0 else "black",
+                    color="white" if abs(ratio[a, b]) > 0.55 * HEATMAP_OCTAVES else "black",
                 )
         ax.set_xticks(range(len(mus)), [f"{m:g}" for m in mus])
         ax.set_yticks(range(len(ks)), [f"{k:g}" for k in ks])
@@ -550,7 +569,10 @@ def figure_heatmap(res: Results, path: Path) -> None:
     for ax in list(axes.flat)[len(others) :]:
         ax.axis("off")
     if image is not None:
-        fig.colorbar(image, ax=axes, shrink=0.8, label=f"RMSE vs {base_label} (%)")
+        ticks = np.arange(-HEATMAP_OCTAVES, HEATMAP_OCTAVES + 1)
+        bar = fig.colorbar(image, ax=axes, shrink=0.8, ticks=ticks)
+        bar.ax.set_yticklabels([f"{100.0 * (2.0**t - 1.0):+.0f}" for t in ticks])
+        bar.set_label(f"RMSE vs {base_label} (%, log scale of the ratio)")
     fig.suptitle(
         f"Force RMSE relative to {base_label}, mean over references and seeds "
         "(† out of distribution)",

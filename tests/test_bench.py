@@ -562,3 +562,10 @@ def test_a_run_is_of_uncommitted_changes_only_where_the_code_differs(tmp_path):
     assert _git_commit(tmp_path)["dirty"] is False
     (tmp_path / "code.py").write_text("x = 2\n")
     assert _git_commit(tmp_path)["dirty"] is True
+
+
+def test_the_heatmap_colours_halving_and_doubling_alike():
+    from exo_bench import report
+
+    np.testing.assert_allclose(report.change_colour([100.0, -50.0, 0.0, 300.0]), [1, -1, 0, 2])
+    assert report.change_colour([700.0])[0] > report.HEATMAP_OCTAVES  # beyond: saturated
