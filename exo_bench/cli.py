@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from exo_bench import preflight, report
+from exo_bench import plots, preflight, report
 from exo_bench.grid import Grid
 from exo_bench.harness import BenchError, Condition, Policy, forward_fingerprint
 from exo_bench.metrics import nan_to_none
@@ -215,11 +215,11 @@ def run_benchmark(
     report.write_csv(rows, out / "results.csv")
     figure_names = []
     if figures:
-        report.figure_robustness(res, out / "robustness.png")
-        report.figure_heatmap(res, out / "improvement_heatmap.png")
+        plots.figure_robustness(res, out / "robustness.png")
+        plots.figure_heatmap(res, out / "improvement_heatmap.png")
         if keep:
             c = conditions[keep[0]]
-            report.figure_traces(
+            plots.figure_traces(
                 traces,
                 out / "knee_traces.png",
                 f"Knee gait, μΘ = {c.mu_theta:g}, k_s = {c.spring_stiffness:g} N/m, "

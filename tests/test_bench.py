@@ -513,14 +513,14 @@ def test_a_run_of_other_policies_in_the_named_folder_is_kept(tmp_path, monkeypat
 
 
 def test_every_policy_has_a_line_of_its_own_and_the_yardsticks_the_strongest_colours():
-    from exo_bench import report
+    from exo_bench import plots, report
 
     kinds = ["classical"] * 12 + ["oracle"] * 3 + ["residual RL"] * 2 + ["pure RL", "user"]
     rows = [_row(f"p{i}", 0.4, 0, 10.0 - 0.1 * i, kind) for i, kind in enumerate(kinds)]
     rows += [{**_row("p3", 0.4, 1, 1.0), "group": "heldout"}]  # the best deployable classical
     res = report.Results(rows, None)
     assert res.best_label == "p3"
-    styles = report.policy_styles(res)
+    styles = plots.policy_styles(res)
     assert len({s["color"] for s in styles.values()}) == len(kinds)  # 19 colours, no repeat
     import matplotlib
 
@@ -565,7 +565,7 @@ def test_a_run_is_of_uncommitted_changes_only_where_the_code_differs(tmp_path):
 
 
 def test_the_heatmap_colours_halving_and_doubling_alike():
-    from exo_bench import report
+    from exo_bench import plots
 
-    np.testing.assert_allclose(report.change_colour([100.0, -50.0, 0.0, 300.0]), [1, -1, 0, 2])
-    assert report.change_colour([700.0])[0] > report.HEATMAP_OCTAVES  # beyond: saturated
+    np.testing.assert_allclose(plots.change_colour([100.0, -50.0, 0.0, 300.0]), [1, -1, 0, 2])
+    assert plots.change_colour([700.0])[0] > plots.HEATMAP_OCTAVES  # beyond: saturated
