@@ -361,8 +361,10 @@ impl BatchEnv {
         });
         if out.is_err() {
             // A step cut short (Ctrl-C in a large batch) has moved some environments and not
-            // others: none of them goes on from that, every one waits for the next reset.
+            // others: none of them goes on from that, every one waits for the next reset
+            // (the batch's, not a next-step reset of those that had ended).
             self.envs.iter_mut().for_each(ForceEnv::abandon);
+            self.ended.fill(false);
         }
         out
     }
